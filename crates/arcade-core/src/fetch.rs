@@ -16,7 +16,7 @@ use crate::error::Result;
 use crate::robot::{LoadOptions, Robot};
 
 /// The embedded URDF text.
-pub const FETCH_URDF: &str = include_str!("/tmp/fetch_tmp.urdf");
+pub const FETCH_URDF: &str = include_str!("../assets/fetch.urdf");
 
 /// Fetch's seven arm joints, shoulder to wrist.
 pub const FETCH_ARM_JOINTS: [&str; 7] = [

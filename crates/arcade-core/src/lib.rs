@@ -17,13 +17,17 @@
 //! ```
 
 pub mod chain;
+pub mod demo;
 pub mod error;
 pub mod fetch;
 pub mod group;
 pub mod ik;
+pub mod key_poses;
 pub mod package;
+pub mod retarget;
 pub mod robot;
 pub mod transform;
+pub mod waypoints;
 
 pub use chain::{GroupSpec, KinematicChain};
 pub use error::{Error, Result};
