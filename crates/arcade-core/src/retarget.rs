@@ -357,11 +357,13 @@ pub fn retarget(
                 .enumerate()
                 .fold((0.0, 0), |acc, (k, d)| if d > acc.0 { (d, k) } else { acc })
         };
-        let full = solver.solve(&IkTarget::Pose(target), Some(&q_prev), &options.ik, &mut rng);
+        // The first frame has no previous solution to stay near: allow restarts.
+        let ik = if i == 0 { IkOptions { max_attempts: options.ik.max_attempts.max(40), ..options.ik } } else { options.ik };
+        let full = solver.solve(&IkTarget::Pose(target), Some(&q_prev), &ik, &mut rng);
         let sol = match full {
             Ok(s) if step(&s.q).0 <= options.max_joint_step_rad || i == 0 => s,
             _ => {
-                let pos = solver.solve(&IkTarget::Position(target.trans), Some(&q_prev), &options.ik, &mut rng);
+                let pos = solver.solve(&IkTarget::Position(target.trans), Some(&q_prev), &ik, &mut rng);
                 match pos {
                     Ok(s) if step(&s.q).0 <= options.max_joint_step_rad || i == 0 => {
                         report.position_only_frames += 1;
