@@ -67,3 +67,15 @@ class Group:
         max_attempts: int = 40,
         rng_seed: int = 0,
     ) -> tuple[NDArray[np.float64], float, float]: ...
+
+def dtw_distance(
+    a: NDArray[np.float64], b: NDArray[np.float64], band: Optional[int] = None
+) -> float: ...
+def dtw_validate(
+    accepted: list[NDArray[np.float64]],
+    candidates: list[NDArray[np.float64]],
+    beta: float,
+    seed: int,
+    first_index: int = 0,
+    early_abandon: bool = True,
+) -> dict[str, Any]: ...

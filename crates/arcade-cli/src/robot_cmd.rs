@@ -97,7 +97,11 @@ pub fn run(args: &RobotArgs) -> Result<()> {
     let group_name = match (&args.group, groups.first()) {
         (Some(g), _) => g.clone(),
         (None, Some(g)) => g.name.clone(),
-        (None, None) => bail!("robot '{}' has no movable joints, in {}", robot.name, robot.origin),
+        (None, None) => bail!(
+            "robot '{}' has no movable joints, in {}",
+            robot.name,
+            robot.origin
+        ),
     };
     let chain = load_group(&robot, &group_name, args.tip.as_deref(), &held)?;
     let joints: Vec<Value> = robot
@@ -167,7 +171,10 @@ pub fn run(args: &RobotArgs) -> Result<()> {
                 );
                 IkTarget::Pose(Transform::from_isometry(&iso))
             }
-            _ => bail!("--ik expects 3 values (x,y,z) or 7 (x,y,z,qw,qx,qy,qz), got {}", t.len()),
+            _ => bail!(
+                "--ik expects 3 values (x,y,z) or 7 (x,y,z,qw,qx,qy,qz), got {}",
+                t.len()
+            ),
         };
         let mut solver = IkSolver::new(&chain);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(args.seed);

@@ -1,5 +1,5 @@
 //! Criterion benchmarks: FK (tip), FK (all links), Jacobian, IK.
-#![allow(missing_docs)]
+#![allow(missing_docs, clippy::expect_used)]
 
 use std::collections::HashMap;
 use std::hint::black_box;
@@ -23,7 +23,7 @@ fn random_qs(chain: &KinematicChain, n: usize, seed: u64) -> Vec<Vec<f64>> {
                     if j.limits.is_bounded() {
                         rng.random_range(j.limits.lower..=j.limits.upper)
                     } else {
-                        rng.random_range(-3.14..3.14)
+                        rng.random_range(-std::f64::consts::PI..std::f64::consts::PI)
                     }
                 })
                 .collect()
@@ -47,7 +47,9 @@ fn kinematics(c: &mut Criterion) {
     c.bench_function("fk_all_links_fetch", |b| {
         b.iter(|| {
             i = (i + 1) & 1023;
-            chain.link_poses(&robot, black_box(&qs[i]), &mut full, &mut poses).expect("fk");
+            chain
+                .link_poses(&robot, black_box(&qs[i]), &mut full, &mut poses)
+                .expect("fk");
             black_box(poses[10])
         })
     });
@@ -60,14 +62,21 @@ fn kinematics(c: &mut Criterion) {
         })
     });
     let arm = load_group(&robot, "arm", None, &HashMap::new()).expect("group");
-    let targets: Vec<Transform> = random_qs(&arm, 256, 2).iter().map(|q| arm.fk_unchecked(q)).collect();
+    let targets: Vec<Transform> = random_qs(&arm, 256, 2)
+        .iter()
+        .map(|q| arm.fk_unchecked(q))
+        .collect();
     let mut solver = IkSolver::new(&arm);
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let options = IkOptions::default();
     c.bench_function("ik_pose_fetch_arm_unseeded", |b| {
         b.iter(|| {
             i = (i + 1) & 255;
-            black_box(solver.solve(&IkTarget::Pose(targets[i]), None, &options, &mut rng).ok())
+            black_box(
+                solver
+                    .solve(&IkTarget::Pose(targets[i]), None, &options, &mut rng)
+                    .ok(),
+            )
         })
     });
 }

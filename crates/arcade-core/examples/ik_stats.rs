@@ -23,15 +23,20 @@ fn main() {
         Some(p) => Robot::from_urdf_file(p, &LoadOptions::default()).expect("URDF"),
         None => arcade_core::fetch::fetch().expect("embedded Fetch"),
     };
-    println!("robot: {} ({}), {n} random reachable poses per row", robot.name, robot.origin);
-    println!("tolerance: 1 mm, 0.01 rad; IkOptions::default()");
     println!(
-        "| group | seed | target | success | median us | p95 us | max us | mean attempts |"
+        "robot: {} ({}), {n} random reachable poses per row",
+        robot.name, robot.origin
     );
+    println!("tolerance: 1 mm, 0.01 rad; IkOptions::default()");
+    println!("| group | seed | target | success | median us | p95 us | max us | mean attempts |");
     println!("|---|---|---|---|---|---|---|---|");
     for group in ["arm", "arm_with_torso"] {
         let chain = load_group(&robot, group, None, &HashMap::new()).unwrap();
-        for (seed_kind, target_kind) in [("neutral", "pose"), ("near answer", "pose"), ("neutral", "position")] {
+        for (seed_kind, target_kind) in [
+            ("neutral", "pose"),
+            ("near answer", "pose"),
+            ("neutral", "position"),
+        ] {
             let mut rng = ChaCha8Rng::seed_from_u64(2024);
             let mut solver = IkSolver::new(&chain);
             let options = IkOptions::default();
@@ -51,11 +56,17 @@ fn main() {
                     })
                     .collect();
                 let goal = chain.fk(&q).unwrap();
-                let target = if target_kind == "pose" { IkTarget::Pose(goal) } else { IkTarget::Position(goal.trans) };
+                let target = if target_kind == "pose" {
+                    IkTarget::Pose(goal)
+                } else {
+                    IkTarget::Position(goal.trans)
+                };
                 let seed: Option<Vec<f64>> = (seed_kind == "near answer").then(|| {
                     q.iter()
                         .zip(chain.joints())
-                        .map(|(v, j)| (v + rng.random_range(-0.1..0.1)).clamp(j.limits.lower, j.limits.upper))
+                        .map(|(v, j)| {
+                            (v + rng.random_range(-0.1..0.1)).clamp(j.limits.lower, j.limits.upper)
+                        })
                         .collect()
                 });
                 let t0 = Instant::now();

@@ -85,7 +85,8 @@ impl Motion {
                 t.rotate_local_z(sn, c);
             }
             Motion::Rot(axis) => {
-                let r = nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), q);
+                let r =
+                    nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), q);
                 t.rot *= r.matrix();
             }
             Motion::Slide(axis) => {
@@ -263,7 +264,11 @@ impl KinematicChain {
 
     /// Checks that `q` has one finite value per variable, within the position limits.
     pub fn check_configuration(&self, q: &[f64]) -> Result<()> {
-        check_len(&format!("configuration of group '{}'", self.name), self.dof(), q.len())?;
+        check_len(
+            &format!("configuration of group '{}'", self.name),
+            self.dof(),
+            q.len(),
+        )?;
         check_finite(&format!("configuration of group '{}'", self.name), q)?;
         for (j, &v) in self.joints.iter().zip(q) {
             if !j.limits.contains(v) {
@@ -280,7 +285,11 @@ impl KinematicChain {
 
     /// Tip pose `base_from_tip` for configuration `q` (checked: length and finiteness).
     pub fn fk(&self, q: &[f64]) -> Result<Transform> {
-        check_len(&format!("configuration of group '{}'", self.name), self.dof(), q.len())?;
+        check_len(
+            &format!("configuration of group '{}'", self.name),
+            self.dof(),
+            q.len(),
+        )?;
         check_finite(&format!("configuration of group '{}'", self.name), q)?;
         Ok(self.fk_unchecked(q))
     }
@@ -337,7 +346,11 @@ impl KinematicChain {
 
     /// Geometric Jacobian (6 x dof, row-major rows: vx, vy, vz, wx, wy, wz).
     pub fn jacobian(&self, q: &[f64]) -> Result<Vec<[f64; 6]>> {
-        check_len(&format!("configuration of group '{}'", self.name), self.dof(), q.len())?;
+        check_len(
+            &format!("configuration of group '{}'", self.name),
+            self.dof(),
+            q.len(),
+        )?;
         check_finite(&format!("configuration of group '{}'", self.name), q)?;
         let mut scratch = vec![Transform::IDENTITY; self.dof()];
         let mut jac = vec![[0.0; 6]; self.dof()];
@@ -352,9 +365,12 @@ impl KinematicChain {
             out.fill(self.tip);
             return Ok(());
         }
-        if qs.len() % dof != 0 {
+        if !qs.len().is_multiple_of(dof) {
             return Err(Error::DimensionMismatch {
-                what: format!("batch of configurations of group '{}' (a multiple of {dof})", self.name),
+                what: format!(
+                    "batch of configurations of group '{}' (a multiple of {dof})",
+                    self.name
+                ),
                 expected: qs.len() / dof * dof,
                 found: qs.len(),
             });
@@ -370,7 +386,11 @@ impl KinematicChain {
     /// The robot's full joint vector (one value per [`Robot::joints`]) for group configuration `q`.
     pub fn full_joint_values(&self, q: &[f64], out: &mut [f64]) -> Result<()> {
         check_len("full joint vector", self.template.len(), out.len())?;
-        check_len(&format!("configuration of group '{}'", self.name), self.dof(), q.len())?;
+        check_len(
+            &format!("configuration of group '{}'", self.name),
+            self.dof(),
+            q.len(),
+        )?;
         out.copy_from_slice(&self.template);
         for (j, &v) in self.joints.iter().zip(q) {
             out[j.robot_joint] = v;

@@ -153,7 +153,10 @@ impl Demonstration {
         }
         if let Some(f) = &self.finger_opening_m {
             if f.len() != n {
-                return Err(bad(format!("{} finger openings for {n} timestamps", f.len())));
+                return Err(bad(format!(
+                    "{} finger openings for {n} timestamps",
+                    f.len()
+                )));
             }
             if let Some(i) = f.iter().position(|v| !v.is_finite()) {
                 return Err(bad(format!("finger opening at step {i} is not finite")));

@@ -169,6 +169,20 @@ pub enum Error {
         /// Why it is invalid.
         reason: String,
     },
+    /// A dataset or bag file (MCAP) is malformed, incomplete, or not what was expected.
+    #[error("{reason}, in {}", path.display())]
+    Dataset {
+        /// What is wrong, on one line.
+        reason: String,
+        /// The file.
+        path: PathBuf,
+    },
+    /// A CDR-encoded message is malformed (truncated, garbage, wrong encapsulation).
+    #[error("malformed CDR data: {reason}")]
+    Cdr {
+        /// What is wrong, with the byte offset.
+        reason: String,
+    },
 }
 
 /// `Result` with this crate's [`Error`].

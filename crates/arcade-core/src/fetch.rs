@@ -49,7 +49,8 @@ pub const FETCH_ACCELERATION_LIMITS: [(&str, f64); 8] = [
 
 /// Loads the embedded Fetch.
 pub fn fetch() -> Result<Robot> {
-    let mut robot = Robot::from_urdf_str(FETCH_URDF, "embedded Fetch", None, &LoadOptions::default())?;
+    let mut robot =
+        Robot::from_urdf_str(FETCH_URDF, "embedded Fetch", None, &LoadOptions::default())?;
     apply_fetch_acceleration_limits(&mut robot)?;
     robot.origin = "embedded Fetch".to_owned();
     Ok(robot)
@@ -68,10 +69,10 @@ pub fn is_fetch_like(robot: &Robot) -> bool {
 /// Sets the MoveIt acceleration limits on the joints of a Fetch-like robot that lack one.
 pub fn apply_fetch_acceleration_limits(robot: &mut Robot) -> Result<()> {
     for (name, a) in FETCH_ACCELERATION_LIMITS {
-        if let Ok(i) = robot.joint_index(name) {
-            if robot.joints[i].limits.acceleration.is_none() {
-                robot.set_acceleration_limit(name, a)?;
-            }
+        if let Ok(i) = robot.joint_index(name)
+            && robot.joints[i].limits.acceleration.is_none()
+        {
+            robot.set_acceleration_limit(name, a)?;
         }
     }
     Ok(())

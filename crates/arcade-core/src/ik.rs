@@ -150,7 +150,9 @@ impl<'a> IkSolver<'a> {
         let w = o.rotation_weight_m;
         let position_only = matches!(target, IkTarget::Position(_));
         let rows = if position_only { 3 } else { 6 };
-        let tip = self.chain.jacobian_into(&self.q, &mut self.frames, &mut self.jac);
+        let tip = self
+            .chain
+            .jacobian_into(&self.q, &mut self.frames, &mut self.jac);
         let mut r = Self::residual(target, &tip, w);
         let mut mu = 1.0;
         let mut iterations = 0;
@@ -210,7 +212,8 @@ impl<'a> IkSolver<'a> {
             let r_try = Self::residual(target, &tip_try, w);
             if r_try.e.norm_squared() < err2 {
                 std::mem::swap(&mut self.q, &mut self.q_try);
-                self.chain.jacobian_into(&self.q, &mut self.frames, &mut self.jac);
+                self.chain
+                    .jacobian_into(&self.q, &mut self.frames, &mut self.jac);
                 r = r_try;
                 mu = (mu * 0.5).max(1e-6);
             } else {
@@ -284,7 +287,8 @@ impl<'a> IkSolver<'a> {
             self.q = q;
             let (p, r, it) = self.attempt(target, options);
             iterations += it;
-            let converged = p <= options.position_tolerance_m && r <= options.rotation_tolerance_rad;
+            let converged =
+                p <= options.position_tolerance_m && r <= options.rotation_tolerance_rad;
             let better = p / options.position_tolerance_m + r / options.rotation_tolerance_rad
                 < best.0 / options.position_tolerance_m + best.1 / options.rotation_tolerance_rad;
             if better || converged {
@@ -297,7 +301,8 @@ impl<'a> IkSolver<'a> {
                 for ((v, j), s) in q.iter_mut().zip(self.chain.joints()).zip(&self.seed) {
                     if j.kind == JointKind::Continuous {
                         let tau = std::f64::consts::TAU;
-                        *v = s + (*v - s + std::f64::consts::PI).rem_euclid(tau) - std::f64::consts::PI;
+                        *v = s + (*v - s + std::f64::consts::PI).rem_euclid(tau)
+                            - std::f64::consts::PI;
                     }
                 }
                 return Ok(IkSolution {

@@ -142,7 +142,11 @@ pub fn detect_key_poses_raw(
         if gripper_closed[i] != gripper_closed[i - 1] {
             out.push(KeyPose {
                 index: i,
-                reason: if gripper_closed[i] { KeyPoseReason::Grasp } else { KeyPoseReason::Release },
+                reason: if gripper_closed[i] {
+                    KeyPoseReason::Grasp
+                } else {
+                    KeyPoseReason::Release
+                },
             });
         }
     }
@@ -155,7 +159,10 @@ pub fn detect_key_poses_raw(
                 return None;
             }
             let density_m = compute_density(positions, i, w);
-            (density_m < params.dense_region_m).then_some(KeyPoseReason::Corner { angle_rad, density_m })
+            (density_m < params.dense_region_m).then_some(KeyPoseReason::Corner {
+                angle_rad,
+                density_m,
+            })
         });
         if let Some(reason) = corner {
             let density = match reason {
@@ -168,7 +175,11 @@ pub fn detect_key_poses_raw(
                         KeyPoseReason::Corner { density_m, .. } => density_m,
                         _ => f64::INFINITY,
                     };
-                    Some(if density < r_density { KeyPose { index: i, reason } } else { r })
+                    Some(if density < r_density {
+                        KeyPose { index: i, reason }
+                    } else {
+                        r
+                    })
                 }
                 Some(r) => {
                     out.push(r);
@@ -229,7 +240,13 @@ mod tests {
         let a = compute_angle(&line, 10, 3, 0.0).unwrap_or(0.0);
         assert!((a - std::f64::consts::PI).abs() < 1e-12);
         assert_eq!(compute_angle(&line, 2, 3, 0.0), None);
-        let p = [[0.0, 0.0, 0.0], [0.1, 0.0, 0.0], [0.2, 0.0, 0.0], [0.2, 0.1, 0.0], [0.2, 0.2, 0.0]];
+        let p = [
+            [0.0, 0.0, 0.0],
+            [0.1, 0.0, 0.0],
+            [0.2, 0.0, 0.0],
+            [0.2, 0.1, 0.0],
+            [0.2, 0.2, 0.0],
+        ];
         let a = compute_angle(&p, 2, 2, 0.0).unwrap_or(0.0);
         assert!((a - std::f64::consts::FRAC_PI_2).abs() < 1e-12, "{a}");
         // A window end within min_arm_m leaves the angle undefined.
@@ -247,8 +264,12 @@ mod tests {
 
     #[test]
     fn a_paused_corner_is_one_key_pose_and_a_fast_one_is_not() {
-        let params =
-            KeyPoseParams { half_window: 5, sharp_turn_angle_rad: 2.0, dense_region_m: 0.03, min_arm_m: 0.005 };
+        let params = KeyPoseParams {
+            half_window: 5,
+            sharp_turn_angle_rad: 2.0,
+            dense_region_m: 0.03,
+            min_arm_m: 0.005,
+        };
         let (p, corner) = l_path(8);
         let g = vec![false; p.len()];
         let k = detect_key_poses_raw(&p, &g, &params).unwrap_or_default();
@@ -258,13 +279,21 @@ mod tests {
         // Same corner without a pause: sharp but not dense (1 cm steps, w = 5 -> > 3 cm mean).
         let (p, _) = l_path(0);
         let g = vec![false; p.len()];
-        assert!(detect_key_poses_raw(&p, &g, &params).unwrap_or_default().is_empty());
+        assert!(
+            detect_key_poses_raw(&p, &g, &params)
+                .unwrap_or_default()
+                .is_empty()
+        );
         // A pause on a straight line is dense but not sharp.
         let mut p: Vec<[f64; 3]> = (0..30).map(|k| [0.01 * k as f64, 0.0, 0.0]).collect();
         p.extend((0..15).map(|_| [0.3, 0.0, 0.0]));
         p.extend((1..30).map(|k| [0.3 + 0.01 * k as f64, 0.0, 0.0]));
         let g = vec![false; p.len()];
-        assert!(detect_key_poses_raw(&p, &g, &params).unwrap_or_default().is_empty());
+        assert!(
+            detect_key_poses_raw(&p, &g, &params)
+                .unwrap_or_default()
+                .is_empty()
+        );
     }
 
     #[test]

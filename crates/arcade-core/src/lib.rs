@@ -23,9 +23,11 @@ pub mod fetch;
 pub mod group;
 pub mod ik;
 pub mod key_poses;
+pub mod mcap_io;
 pub mod package;
 pub mod retarget;
 pub mod robot;
+pub mod task;
 pub mod transform;
 pub mod waypoints;
 

@@ -48,10 +48,10 @@ impl PackageResolver {
 
     fn all_search_dirs(&self) -> Vec<PathBuf> {
         let mut dirs = self.search_dirs.clone();
-        if !self.ignore_env {
-            if let Some(env) = std::env::var_os("ROS_PACKAGE_PATH") {
-                dirs.extend(std::env::split_paths(&env).filter(|p| !p.as_os_str().is_empty()));
-            }
+        if !self.ignore_env
+            && let Some(env) = std::env::var_os("ROS_PACKAGE_PATH")
+        {
+            dirs.extend(std::env::split_paths(&env).filter(|p| !p.as_os_str().is_empty()));
         }
         dirs
     }
@@ -92,7 +92,11 @@ impl PackageResolver {
                     .iter()
                     .map(|(n, d)| format!("{n}={}", d.display()))
                     .collect();
-                s.extend(self.all_search_dirs().iter().map(|d| d.display().to_string()));
+                s.extend(
+                    self.all_search_dirs()
+                        .iter()
+                        .map(|d| d.display().to_string()),
+                );
                 if s.is_empty() {
                     "nothing: set ROS_PACKAGE_PATH or pass a package directory".to_owned()
                 } else {
@@ -102,7 +106,9 @@ impl PackageResolver {
         };
         let path = if let Some(rest) = uri.strip_prefix("package://") {
             let (package, rel) = rest.split_once('/').unwrap_or((rest, ""));
-            let dir = self.find_package(package).ok_or_else(|| not_found(package))?;
+            let dir = self
+                .find_package(package)
+                .ok_or_else(|| not_found(package))?;
             dir.join(rel)
         } else if let Some(rest) = uri.strip_prefix("file://") {
             PathBuf::from(rest)
@@ -143,18 +149,30 @@ mod tests {
             .with_package("my_robot", tmp.join("ws/src/my_robot"));
         assert_eq!(explicit.resolve(uri, None).ok(), Some(expected.clone()));
 
-        let search = PackageResolver::new().ignore_env().with_search_dir(tmp.join("ws/src"));
+        let search = PackageResolver::new()
+            .ignore_env()
+            .with_search_dir(tmp.join("ws/src"));
         assert_eq!(search.resolve(uri, None).ok(), Some(expected.clone()));
 
-        let nested = PackageResolver::new().ignore_env().with_search_dir(tmp.join("ws"));
+        let nested = PackageResolver::new()
+            .ignore_env()
+            .with_search_dir(tmp.join("ws"));
         assert_eq!(nested.resolve(uri, None).ok(), Some(expected.clone()));
 
         let none = PackageResolver::new().ignore_env();
-        let err = none.resolve(uri, None).err().map(|e| e.to_string()).unwrap_or_default();
+        let err = none
+            .resolve(uri, None)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
         assert!(err.contains("package 'my_robot' not found"), "{err}");
 
         let rel = PackageResolver::new().ignore_env();
-        assert_eq!(rel.resolve("meshes/a.stl", Some(&tmp.join("ws/src/my_robot"))).ok(), Some(expected));
+        assert_eq!(
+            rel.resolve("meshes/a.stl", Some(&tmp.join("ws/src/my_robot")))
+                .ok(),
+            Some(expected)
+        );
         std::fs::remove_dir_all(&tmp).ok();
     }
 }

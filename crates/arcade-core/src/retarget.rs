@@ -122,7 +122,10 @@ impl Default for RetargetOptions {
         Self {
             calibration: Calibration::default(),
             initial_q: None,
-            ik: IkOptions { max_attempts: 1, ..IkOptions::default() },
+            ik: IkOptions {
+                max_attempts: 1,
+                ..IkOptions::default()
+            },
             max_joint_step_rad: 0.35,
             close_below_m: 0.03,
             open_above_m: 0.05,
@@ -191,7 +194,10 @@ pub fn parse_hand_recording(text: &str, path: &Path) -> Result<Vec<HandFrame>> {
             rows.push((k + 1, m));
         }
     } else {
-        let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+        let mut lines = text
+            .lines()
+            .enumerate()
+            .filter(|(_, l)| !l.trim().is_empty());
         let Some((_, header)) = lines.next() else {
             return Err(parse_err(path, 1, "the recording is empty".into()));
         };
@@ -199,7 +205,11 @@ pub fn parse_hand_recording(text: &str, path: &Path) -> Result<Vec<HandFrame>> {
         for (k, line) in lines {
             let cells: Vec<&str> = line.split(',').collect();
             if cells.len() != keys.len() {
-                return Err(parse_err(path, k + 1, format!("{} fields, the header has {}", cells.len(), keys.len())));
+                return Err(parse_err(
+                    path,
+                    k + 1,
+                    format!("{} fields, the header has {}", cells.len(), keys.len()),
+                ));
             }
             let mut m = std::collections::HashMap::new();
             for (key, cell) in keys.iter().zip(cells) {
@@ -207,7 +217,9 @@ pub fn parse_hand_recording(text: &str, path: &Path) -> Result<Vec<HandFrame>> {
                 let x = if c.is_empty() || c.eq_ignore_ascii_case("nan") {
                     f64::NAN
                 } else {
-                    c.parse::<f64>().map_err(|_| parse_err(path, k + 1, format!("'{key}' = '{c}' is not a number")))?
+                    c.parse::<f64>().map_err(|_| {
+                        parse_err(path, k + 1, format!("'{key}' = '{c}' is not a number"))
+                    })?
                 };
                 m.insert(key.clone(), x);
             }
@@ -220,14 +232,21 @@ pub fn parse_hand_recording(text: &str, path: &Path) -> Result<Vec<HandFrame>> {
     let mut frames = Vec::with_capacity(rows.len());
     for (line, m) in &rows {
         let get = |k: &str| -> Result<f64> {
-            m.get(k).copied().ok_or_else(|| parse_err(path, *line, format!("missing field '{k}'")))
+            m.get(k)
+                .copied()
+                .ok_or_else(|| parse_err(path, *line, format!("missing field '{k}'")))
         };
         let t = get("t")?;
         if !t.is_finite() {
             return Err(parse_err(path, *line, "the timestamp is not finite".into()));
         }
         let p = [get("palm_x")?, get("palm_y")?, get("palm_z")?];
-        let q = [get("palm_qw")?, get("palm_qx")?, get("palm_qy")?, get("palm_qz")?];
+        let q = [
+            get("palm_qw")?,
+            get("palm_qx")?,
+            get("palm_qy")?,
+            get("palm_qz")?,
+        ];
         let pinch_m = match m.get("pinch_m") {
             Some(&v) => v,
             None => {
@@ -238,16 +257,26 @@ pub fn parse_hand_recording(text: &str, path: &Path) -> Result<Vec<HandFrame>> {
         };
         let mut confidence = m.get("confidence").copied().unwrap_or(1.0);
         let quat = Quaternion::new(q[0], q[1], q[2], q[3]);
-        let finite = p.iter().chain(q.iter()).all(|v| v.is_finite()) && pinch_m.is_finite() && quat.norm() > 1e-9;
+        let finite = p.iter().chain(q.iter()).all(|v| v.is_finite())
+            && pinch_m.is_finite()
+            && quat.norm() > 1e-9;
         if !finite {
             confidence = 0.0; // lost: bridged or reported later
         }
         let palm = if finite {
-            Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_quaternion(quat))
+            Isometry3::from_parts(
+                Translation3::new(p[0], p[1], p[2]),
+                UnitQuaternion::from_quaternion(quat),
+            )
         } else {
             Isometry3::identity()
         };
-        frames.push(HandFrame { t, palm, pinch_m: if pinch_m.is_finite() { pinch_m } else { 0.0 }, confidence });
+        frames.push(HandFrame {
+            t,
+            palm,
+            pinch_m: if pinch_m.is_finite() { pinch_m } else { 0.0 },
+            confidence,
+        });
     }
     for (k, w) in frames.windows(2).enumerate() {
         if !(w[1].t > w[0].t) {
@@ -263,11 +292,16 @@ pub fn parse_hand_recording(text: &str, path: &Path) -> Result<Vec<HandFrame>> {
 
 /// Bridges lost frames (see the module docs); returns the number bridged and the longest gap.
 fn bridge(frames: &mut [HandFrame], o: &RetargetOptions, origin: &str) -> Result<(usize, f64)> {
-    let good: Vec<usize> = (0..frames.len()).filter(|&i| frames[i].confidence >= o.min_confidence).collect();
+    let good: Vec<usize> = (0..frames.len())
+        .filter(|&i| frames[i].confidence >= o.min_confidence)
+        .collect();
     let (Some(&first), Some(&last)) = (good.first(), good.last()) else {
         return Err(Error::InvalidArgument {
             what: "hand-tracking recording".into(),
-            reason: format!("no frame has confidence >= {}, in {origin}", o.min_confidence),
+            reason: format!(
+                "no frame has confidence >= {}, in {origin}",
+                o.min_confidence
+            ),
         });
     };
     let mut bridged = 0;
@@ -302,7 +336,10 @@ fn bridge(frames: &mut [HandFrame], o: &RetargetOptions, origin: &str) -> Result
     if longest > o.max_gap_s {
         return Err(Error::InvalidArgument {
             what: "hand-tracking recording".into(),
-            reason: format!("tracking was lost for {longest:.3} s (more than {} s), in {origin}", o.max_gap_s),
+            reason: format!(
+                "tracking was lost for {longest:.3} s (more than {} s), in {origin}",
+                o.max_gap_s
+            ),
         });
     }
     Ok((bridged, longest))
@@ -317,12 +354,23 @@ pub fn retarget(
     origin: &str,
 ) -> Result<(Demonstration, RetargetReport)> {
     let c = &options.calibration;
-    let base_from_headset = iso(c.base_from_headset_xyz, c.base_from_headset_wxyz, "calibration base_from_headset")?;
-    let palm_from_tip = iso(c.palm_from_tip_xyz, c.palm_from_tip_wxyz, "calibration palm_from_tip")?;
+    let base_from_headset = iso(
+        c.base_from_headset_xyz,
+        c.base_from_headset_wxyz,
+        "calibration base_from_headset",
+    )?;
+    let palm_from_tip = iso(
+        c.palm_from_tip_xyz,
+        c.palm_from_tip_wxyz,
+        "calibration palm_from_tip",
+    )?;
     if !(options.close_below_m < options.open_above_m) {
         return Err(Error::InvalidArgument {
             what: "gripper hysteresis".into(),
-            reason: format!("close_below_m {} must be below open_above_m {}", options.close_below_m, options.open_above_m),
+            reason: format!(
+                "close_below_m {} must be below open_above_m {}",
+                options.close_below_m, options.open_above_m
+            ),
         });
     }
     let mut frames = frames.to_vec();
@@ -336,7 +384,12 @@ pub fn retarget(
         }
         None => chain.mid_configuration(),
     };
-    let mut report = RetargetReport { frames: frames.len(), bridged_frames: bridged, longest_gap_s: longest, ..Default::default() };
+    let mut report = RetargetReport {
+        frames: frames.len(),
+        bridged_frames: bridged,
+        longest_gap_s: longest,
+        ..Default::default()
+    };
     let mut closed = false;
     let t0 = frames[0].t;
     let mut demo = Demonstration {
@@ -358,12 +411,24 @@ pub fn retarget(
                 .fold((0.0, 0), |acc, (k, d)| if d > acc.0 { (d, k) } else { acc })
         };
         // The first frame has no previous solution to stay near: allow restarts.
-        let ik = if i == 0 { IkOptions { max_attempts: options.ik.max_attempts.max(40), ..options.ik } } else { options.ik };
+        let ik = if i == 0 {
+            IkOptions {
+                max_attempts: options.ik.max_attempts.max(40),
+                ..options.ik
+            }
+        } else {
+            options.ik
+        };
         let full = solver.solve(&IkTarget::Pose(target), Some(&q_prev), &ik, &mut rng);
         let sol = match full {
             Ok(s) if step(&s.q).0 <= options.max_joint_step_rad || i == 0 => s,
             _ => {
-                let pos = solver.solve(&IkTarget::Position(target.trans), Some(&q_prev), &ik, &mut rng);
+                let pos = solver.solve(
+                    &IkTarget::Position(target.trans),
+                    Some(&q_prev),
+                    &ik,
+                    &mut rng,
+                );
                 match pos {
                     Ok(s) if step(&s.q).0 <= options.max_joint_step_rad || i == 0 => {
                         report.position_only_frames += 1;
@@ -382,7 +447,9 @@ pub fn retarget(
                     Err(e) => {
                         return Err(Error::InvalidArgument {
                             what: format!("retargeting frame {i} (t = {:.3} s)", f.t),
-                            reason: format!("the hand left the reachable workspace ({e}), in {origin}"),
+                            reason: format!(
+                                "the hand left the reachable workspace ({e}), in {origin}"
+                            ),
                         });
                     }
                 }
@@ -431,7 +498,8 @@ pub fn ar_meta(id: &str, robot: &str, group: &str, task: Option<&str>) -> DemoMe
 
 /// Writes frames as CSV in the documented format (for simulated recordings and tests).
 pub fn hand_recording_csv(frames: &[HandFrame]) -> String {
-    let mut s = String::from("t,palm_x,palm_y,palm_z,palm_qw,palm_qx,palm_qy,palm_qz,pinch_m,confidence\n");
+    let mut s =
+        String::from("t,palm_x,palm_y,palm_z,palm_qw,palm_qx,palm_qy,palm_qz,pinch_m,confidence\n");
     for f in frames {
         let p = f.palm.translation.vector;
         let q = f.palm.rotation;

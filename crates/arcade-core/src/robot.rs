@@ -271,7 +271,9 @@ impl Robot {
             if let Some(ji) = link.parent_joint {
                 let joint = &self.joints[ji];
                 let parent = out[joint.parent];
-                out[li] = parent.mul(&joint.origin).mul(&joint_motion(joint, q_by_joint[ji]));
+                out[li] = parent
+                    .mul(&joint.origin)
+                    .mul(&joint_motion(joint, q_by_joint[ji]));
             }
         }
         Ok(())
@@ -486,12 +488,15 @@ fn build(
                 (lim.lower, lim.upper)
             }
         };
-        let acceleration = (lim.acceleration.is_finite() && lim.acceleration > 0.0)
-            .then_some(lim.acceleration);
+        let acceleration =
+            (lim.acceleration.is_finite() && lim.acceleration > 0.0).then_some(lim.acceleration);
         let xyz = j.origin.xyz.0;
         let rpy = j.origin.rpy.0;
         if xyz.iter().chain(rpy.iter()).any(|v| !v.is_finite()) {
-            return Err(tree_err(format!("joint '{}' has a non-finite origin", j.name)));
+            return Err(tree_err(format!(
+                "joint '{}' has a non-finite origin",
+                j.name
+            )));
         }
         new_joint_of_link[new_link_idx[old_link]] = Some(joints.len());
         let parent_old = link_idx[j.parent.link.as_str()];

@@ -41,7 +41,12 @@ pub enum TaskKind {
 
 impl TaskKind {
     /// All tasks.
-    pub const ALL: [TaskKind; 4] = [TaskKind::Reach, TaskKind::Push, TaskKind::PickAndPlace, TaskKind::Pouring];
+    pub const ALL: [TaskKind; 4] = [
+        TaskKind::Reach,
+        TaskKind::Push,
+        TaskKind::PickAndPlace,
+        TaskKind::Pouring,
+    ];
 
     /// The CLI name.
     pub fn name(self) -> &'static str {
@@ -61,7 +66,9 @@ impl TaskKind {
             .find(|t| t.name() == n || (n == "3_waypoints_reach" && *t == TaskKind::Reach))
             .ok_or_else(|| Error::InvalidArgument {
                 what: "task".into(),
-                reason: format!("unknown task '{s}' (expected reach, push, pick_and_place or pouring)"),
+                reason: format!(
+                    "unknown task '{s}' (expected reach, push, pick_and_place or pouring)"
+                ),
             })
     }
 }
@@ -133,7 +140,9 @@ const CUBE: f64 = 0.05;
 fn table() -> SceneObject {
     SceneObject {
         name: "table".into(),
-        shape: ObjectShape::Box { size: [0.6, 1.2, TABLE_TOP_Z_M] },
+        shape: ObjectShape::Box {
+            size: [0.6, 1.2, TABLE_TOP_Z_M],
+        },
         position: [0.85, 0.0, TABLE_TOP_Z_M / 2.0],
         orientation_wxyz: [1.0, 0.0, 0.0, 0.0],
         task_object: false,
@@ -176,13 +185,26 @@ impl Task {
         let z = TABLE_TOP_Z_M;
         let start_q = vec![0.0, -0.6, 0.0, 1.6, 0.0, 0.6, 0.0];
         let (objects, goals) = match kind {
-            TaskKind::Reach => (vec![table()], vec![[0.75, 0.25, z + 0.15], [0.85, -0.05, z + 0.25], [0.70, -0.30, z + 0.12]]),
+            TaskKind::Reach => (
+                vec![table()],
+                vec![
+                    [0.75, 0.25, z + 0.15],
+                    [0.85, -0.05, z + 0.25],
+                    [0.70, -0.30, z + 0.12],
+                ],
+            ),
             TaskKind::Push => (
-                vec![table(), boxed("cube", [0.80, 0.15, z + CUBE / 2.0], [CUBE; 3], true)],
+                vec![
+                    table(),
+                    boxed("cube", [0.80, 0.15, z + CUBE / 2.0], [CUBE; 3], true),
+                ],
                 vec![[0.80, -0.10, z + CUBE / 2.0]],
             ),
             TaskKind::PickAndPlace => (
-                vec![table(), boxed("cube", [0.68, 0.18, z + CUBE / 2.0], [CUBE; 3], true)],
+                vec![
+                    table(),
+                    boxed("cube", [0.68, 0.18, z + CUBE / 2.0], [CUBE; 3], true),
+                ],
                 vec![[0.68, -0.18, z + CUBE / 2.0]],
             ),
             TaskKind::Pouring => (
@@ -194,13 +216,25 @@ impl Task {
                 vec![[0.82, -0.15, z + 0.045]],
             ),
         };
-        Self { kind, objects, goals, torso_height_m: TORSO_HEIGHT_M, start_q }
+        Self {
+            kind,
+            objects,
+            goals,
+            torso_height_m: TORSO_HEIGHT_M,
+            start_q,
+        }
     }
 
     /// Key frames of the scripted hand (gripper_link targets).
     fn key_frames(&self) -> Vec<KeyFrame> {
         let z = TABLE_TOP_Z_M;
-        let kf = |pos: [f64; 3], rot: UnitQuaternion<f64>, closed: bool, duration_s: f64| KeyFrame { pos, rot, closed, duration_s };
+        let kf =
+            |pos: [f64; 3], rot: UnitQuaternion<f64>, closed: bool, duration_s: f64| KeyFrame {
+                pos,
+                rot,
+                closed,
+                duration_s,
+            };
         match self.kind {
             TaskKind::Reach => {
                 let mut v = vec![kf([0.6, 0.0, z + 0.25], forward(), false, 0.0)];
@@ -220,8 +254,18 @@ impl Task {
                     kf([behind[0], behind[1], z + 0.15], forward(), true, 1.5),
                     kf(behind, forward(), true, 1.0),
                     kf(behind, forward(), true, 0.4),
-                    kf([g[0], g[1] + CUBE / 2.0 + 0.045, z + 0.03], forward(), true, 2.5),
-                    kf([g[0], g[1] + CUBE / 2.0 + 0.045, z + 0.03], forward(), true, 0.4),
+                    kf(
+                        [g[0], g[1] + CUBE / 2.0 + 0.045, z + 0.03],
+                        forward(),
+                        true,
+                        2.5,
+                    ),
+                    kf(
+                        [g[0], g[1] + CUBE / 2.0 + 0.045, z + 0.03],
+                        forward(),
+                        true,
+                        0.4,
+                    ),
                     kf([g[0], g[1] + 0.15, z + 0.20], forward(), true, 1.2),
                 ]
             }
@@ -267,11 +311,18 @@ impl Task {
     /// A simulated hand-tracking recording of this task at `rate_hz`, with
     /// `noise_m` standard deviation of tracking noise on the palm position,
     /// seeded. The palm frame equals the gripper_link target (identity calibration).
-    pub fn scripted_hand_recording(&self, rate_hz: f64, noise_m: f64, seed: u64) -> Result<Vec<HandFrame>> {
+    pub fn scripted_hand_recording(
+        &self,
+        rate_hz: f64,
+        noise_m: f64,
+        seed: u64,
+    ) -> Result<Vec<HandFrame>> {
         if !(rate_hz.is_finite() && rate_hz > 0.0 && noise_m.is_finite() && noise_m >= 0.0) {
             return Err(Error::InvalidArgument {
                 what: "scripted recording".into(),
-                reason: format!("rate {rate_hz} Hz and noise {noise_m} m must be positive and finite"),
+                reason: format!(
+                    "rate {rate_hz} Hz and noise {noise_m} m must be positive and finite"
+                ),
             });
         }
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
@@ -284,16 +335,35 @@ impl Task {
         let mut frames = Vec::new();
         let mut t = 0.0;
         let pinch = |closed: bool| if closed { 0.015 } else { 0.08 };
-        let mut push = |t: f64, pos: Vector3<f64>, rot: UnitQuaternion<f64>, closed: bool, frames: &mut Vec<HandFrame>| {
+        let mut push = |t: f64,
+                        pos: Vector3<f64>,
+                        rot: UnitQuaternion<f64>,
+                        closed: bool,
+                        frames: &mut Vec<HandFrame>| {
             let n = if noise_m > 0.0 {
-                Vector3::new(normal.sample(&mut rng), normal.sample(&mut rng), normal.sample(&mut rng))
+                Vector3::new(
+                    normal.sample(&mut rng),
+                    normal.sample(&mut rng),
+                    normal.sample(&mut rng),
+                )
             } else {
                 Vector3::zeros()
             };
-            frames.push(HandFrame { t, palm: palm_at(pos + n, rot), pinch_m: pinch(closed), confidence: 1.0 });
+            frames.push(HandFrame {
+                t,
+                palm: palm_at(pos + n, rot),
+                pinch_m: pinch(closed),
+                confidence: 1.0,
+            });
         };
         let first = &keys[0];
-        push(0.0, Vector3::from(first.pos), first.rot, first.closed, &mut frames);
+        push(
+            0.0,
+            Vector3::from(first.pos),
+            first.rot,
+            first.closed,
+            &mut frames,
+        );
         for w in keys.windows(2) {
             let (a, b) = (&w[0], &w[1]);
             let steps = (b.duration_s * rate_hz).round().max(1.0) as usize;

@@ -129,7 +129,12 @@ pub fn rotation_error(target: &Matrix3<f64>, current: &Matrix3<f64>) -> Vector3<
 /// The rotation vector (axis * angle) of a rotation matrix.
 pub fn log_rotation(r: &Matrix3<f64>) -> Vector3<f64> {
     // v = sin(theta) * axis, c = cos(theta).
-    let v = 0.5 * Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+    let v = 0.5
+        * Vector3::new(
+            r[(2, 1)] - r[(1, 2)],
+            r[(0, 2)] - r[(2, 0)],
+            r[(1, 0)] - r[(0, 1)],
+        );
     let c = 0.5 * (r.trace() - 1.0);
     let s = v.norm();
     let theta = s.atan2(c);
@@ -195,12 +200,23 @@ mod tests {
 
     #[test]
     fn log_rotation_recovers_angles_up_to_pi() {
-        for &angle in &[0.0, 1e-9, 0.3, 2.0, 3.1, std::f64::consts::PI - 1e-7, std::f64::consts::PI] {
+        for &angle in &[
+            0.0,
+            1e-9,
+            0.3,
+            2.0,
+            3.1,
+            std::f64::consts::PI - 1e-7,
+            std::f64::consts::PI,
+        ] {
             let axis = nalgebra::Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8));
             let r = Rotation3::from_axis_angle(&axis, angle);
             let w = log_rotation(r.matrix());
             let back = Rotation3::from_scaled_axis(w);
-            assert!((back.matrix() - r.matrix()).abs().max() < 1e-9, "angle {angle}");
+            assert!(
+                (back.matrix() - r.matrix()).abs().max() < 1e-9,
+                "angle {angle}"
+            );
             assert!((w.norm() - angle).abs() < 1e-9, "angle {angle}");
         }
     }

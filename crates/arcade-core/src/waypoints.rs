@@ -80,8 +80,10 @@ mod tests {
 
     #[test]
     fn same_seed_same_waypoints_and_gaps_are_uniform() {
-        let a = sample_waypoints(1000, &[], 5, 8, &mut ChaCha8Rng::seed_from_u64(9)).unwrap_or_default();
-        let b = sample_waypoints(1000, &[], 5, 8, &mut ChaCha8Rng::seed_from_u64(9)).unwrap_or_default();
+        let a = sample_waypoints(1000, &[], 5, 8, &mut ChaCha8Rng::seed_from_u64(9))
+            .unwrap_or_default();
+        let b = sample_waypoints(1000, &[], 5, 8, &mut ChaCha8Rng::seed_from_u64(9))
+            .unwrap_or_default();
         assert_eq!(a, b);
         let mut counts = [0usize; 4];
         let mut rng = ChaCha8Rng::seed_from_u64(1);
@@ -107,6 +109,9 @@ mod tests {
         assert!(sample_waypoints(10, &[], 0, 2, &mut rng).is_err());
         assert!(sample_waypoints(10, &[], 3, 2, &mut rng).is_err());
         assert!(sample_waypoints(10, &[10], 1, 2, &mut rng).is_err());
-        assert_eq!(sample_waypoints(1, &[], 1, 2, &mut rng).unwrap_or_default(), vec![0]);
+        assert_eq!(
+            sample_waypoints(1, &[], 1, 2, &mut rng).unwrap_or_default(),
+            vec![0]
+        );
     }
 }

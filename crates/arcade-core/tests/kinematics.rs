@@ -1,4 +1,4 @@
-#![allow(missing_docs)]
+#![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 //! Kinematics against independent expectations: reference poses, finite
 //! differences, round trips through IK.
 
@@ -28,17 +28,32 @@ fn chain_to(robot: &Robot, tip: &str, joints: Option<Vec<String>>) -> KinematicC
 
 fn assert_pose(t: &Transform, xyz: &[f64; 3], r: &[f64; 9], what: &str) {
     for k in 0..3 {
-        assert!((t.trans[k] - xyz[k]).abs() < 1e-9, "{what}: xyz[{k}] {} vs {}", t.trans[k], xyz[k]);
+        assert!(
+            (t.trans[k] - xyz[k]).abs() < 1e-9,
+            "{what}: xyz[{k}] {} vs {}",
+            t.trans[k],
+            xyz[k]
+        );
         for c in 0..3 {
             let e = r[3 * k + c];
-            assert!((t.rot[(k, c)] - e).abs() < 1e-9, "{what}: R[{k}][{c}] {} vs {e}", t.rot[(k, c)]);
+            assert!(
+                (t.rot[(k, c)] - e).abs() < 1e-9,
+                "{what}: R[{k}][{c}] {} vs {e}",
+                t.rot[(k, c)]
+            );
         }
     }
 }
 
 fn check_reference(robot: &Robot) {
     let torso_arm = load_group(robot, "arm_with_torso", None, &HashMap::new()).unwrap();
-    let torso_arm_wrist = load_group(robot, "arm_with_torso", Some("wrist_roll_link"), &HashMap::new()).unwrap();
+    let torso_arm_wrist = load_group(
+        robot,
+        "arm_with_torso",
+        Some("wrist_roll_link"),
+        &HashMap::new(),
+    )
+    .unwrap();
     let pan = chain_to(robot, "shoulder_pan_link", None);
     let mut full = vec![0.0; robot.joints.len()];
     let mut poses = vec![Transform::IDENTITY; robot.links.len()];
@@ -49,17 +64,34 @@ fn check_reference(robot: &Robot) {
                 "wrist_roll_link" => torso_arm_wrist.fk(&case.q).unwrap(),
                 _ => pan.fk(&case.q[..2]).unwrap(),
             };
-            assert_pose(&t, xyz, r, &format!("{} {link} ({})", case.name, robot.origin));
+            assert_pose(
+                &t,
+                xyz,
+                r,
+                &format!("{} {link} ({})", case.name, robot.origin),
+            );
             // The same link through the all-links FK.
-            torso_arm.link_poses(robot, &case.q, &mut full, &mut poses).unwrap();
+            torso_arm
+                .link_poses(robot, &case.q, &mut full, &mut poses)
+                .unwrap();
             let li = robot.link_index(link).unwrap();
-            assert_pose(&poses[li], xyz, r, &format!("{} {link} via link_poses", case.name));
+            assert_pose(
+                &poses[li],
+                xyz,
+                r,
+                &format!("{} {link} via link_poses", case.name),
+            );
         }
         // The arm group with the torso held at the case's height.
         let held = HashMap::from([("torso_lift_joint".to_owned(), case.q[0])]);
         let arm = load_group(robot, "arm", None, &held).unwrap();
         let (xyz, r) = (case.links[2].1, case.links[2].2);
-        assert_pose(&arm.fk(&case.q[1..]).unwrap(), &xyz, &r, &format!("{} arm group", case.name));
+        assert_pose(
+            &arm.fk(&case.q[1..]).unwrap(),
+            &xyz,
+            &r,
+            &format!("{} arm group", case.name),
+        );
     }
 }
 
@@ -154,7 +186,10 @@ fn batch_fk_equals_single_fk() {
     for (q, t) in qs.chunks(7).zip(&out) {
         assert_eq!(*t, chain.fk(q).unwrap());
     }
-    assert!(matches!(chain.fk_batch(&qs[..13], &mut out), Err(Error::DimensionMismatch { .. })));
+    assert!(matches!(
+        chain.fk_batch(&qs[..13], &mut out),
+        Err(Error::DimensionMismatch { .. })
+    ));
 }
 
 fn ik_round_trips(group: &str, position_only: bool, n: usize) -> f64 {
@@ -167,14 +202,21 @@ fn ik_round_trips(group: &str, position_only: bool, n: usize) -> f64 {
     for _ in 0..n {
         let q = random_q(&chain, &mut rng);
         let goal = chain.fk(&q).unwrap();
-        let target = if position_only { IkTarget::Position(goal.trans) } else { IkTarget::Pose(goal) };
+        let target = if position_only {
+            IkTarget::Position(goal.trans)
+        } else {
+            IkTarget::Pose(goal)
+        };
         if let Ok(sol) = solver.solve(&target, None, &options, &mut rng) {
             // Independent check of the claim: FK of the answer, limits.
             let t = chain.fk(&sol.q).unwrap();
             assert!((t.trans - goal.trans).norm() <= options.position_tolerance_m);
             if !position_only {
                 let err = arcade_core::transform::rotation_error(&goal.rot, &t.rot).norm();
-                assert!(err <= options.rotation_tolerance_rad, "rotation error {err}");
+                assert!(
+                    err <= options.rotation_tolerance_rad,
+                    "rotation error {err}"
+                );
             }
             chain.check_configuration(&sol.q).unwrap();
             ok += 1;
@@ -212,10 +254,20 @@ fn ik_prefers_the_seed_for_nearby_targets() {
         q_goal[3] -= 0.003 * k as f64;
         let goal = chain.fk(&q_goal).unwrap();
         let sol = solver
-            .solve(&IkTarget::Pose(goal), Some(&q_prev), &IkOptions::default(), &mut rng)
+            .solve(
+                &IkTarget::Pose(goal),
+                Some(&q_prev),
+                &IkOptions::default(),
+                &mut rng,
+            )
             .unwrap();
         assert_eq!(sol.attempts, 1);
-        let step = sol.q.iter().zip(&q_prev).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let step = sol
+            .q
+            .iter()
+            .zip(&q_prev)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
         assert!(step < 0.05, "joint jump {step} at step {k}");
         q_prev = sol.q;
     }
@@ -228,9 +280,16 @@ fn ik_reports_unreachable_targets_with_the_residual() {
     let mut solver = IkSolver::new(&chain);
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let target = IkTarget::Position(nalgebra::Vector3::new(3.0, 0.0, 0.8));
-    let options = IkOptions { max_attempts: 5, ..IkOptions::default() };
+    let options = IkOptions {
+        max_attempts: 5,
+        ..IkOptions::default()
+    };
     match solver.solve(&target, None, &options, &mut rng) {
-        Err(Error::IkFailed { position_residual_m, attempts, .. }) => {
+        Err(Error::IkFailed {
+            position_residual_m,
+            attempts,
+            ..
+        }) => {
             assert_eq!(attempts, 5);
             // The arm reaches about 1.1 m from the shoulder: at least 1.5 m short.
             assert!(position_residual_m > 1.5, "{position_residual_m}");
@@ -238,7 +297,10 @@ fn ik_reports_unreachable_targets_with_the_residual() {
         other => panic!("expected IkFailed, got {other:?}"),
     }
     let nan = IkTarget::Position(nalgebra::Vector3::new(f64::NAN, 0.0, 0.8));
-    assert!(matches!(solver.solve(&nan, None, &options, &mut rng), Err(Error::NonFinite { .. })));
+    assert!(matches!(
+        solver.solve(&nan, None, &options, &mut rng),
+        Err(Error::NonFinite { .. })
+    ));
 }
 
 const TWO_LINK: &str = r#"<robot name="two">
@@ -279,9 +341,17 @@ fn bad_robots_are_clear_errors() {
     assert!(matches!(e, Error::MimicJoint { .. }), "{e}");
     let e = two_link("floating", "").unwrap_err();
     assert!(e.to_string().contains("unsupported type 'floating'"), "{e}");
-    let e = Robot::from_urdf_str("<robot name='x'><link name='a'>", "bad.urdf", None, &LoadOptions::default())
-        .unwrap_err();
-    assert!(matches!(e, Error::UrdfParse { .. }) && e.to_string().ends_with("bad.urdf"), "{e}");
+    let e = Robot::from_urdf_str(
+        "<robot name='x'><link name='a'>",
+        "bad.urdf",
+        None,
+        &LoadOptions::default(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, Error::UrdfParse { .. }) && e.to_string().ends_with("bad.urdf"),
+        "{e}"
+    );
     let e = Robot::from_urdf_file("/nonexistent/robot.urdf", &LoadOptions::default()).unwrap_err();
     assert!(matches!(e, Error::Io { .. }), "{e}");
     let robot = fetch().unwrap();
@@ -291,13 +361,28 @@ fn bad_robots_are_clear_errors() {
         tip_link: "head_tilt_link".into(),
         joints: None,
     };
-    assert!(matches!(KinematicChain::new(&robot, &spec, &HashMap::new()), Err(Error::NoPath { .. })));
+    assert!(matches!(
+        KinematicChain::new(&robot, &spec, &HashMap::new()),
+        Err(Error::NoPath { .. })
+    ));
     let e = load_group(&robot, "legs", None, &HashMap::new()).unwrap_err();
     assert!(e.to_string().contains("arm, arm_with_torso"), "{e}");
     let chain = load_group(&robot, "arm", None, &HashMap::new()).unwrap();
-    assert!(matches!(chain.fk(&[0.0; 6]), Err(Error::DimensionMismatch { .. })));
-    assert!(matches!(chain.fk(&[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0]), Err(Error::NonFinite { index: 1, .. })));
-    assert!(matches!(chain.variable_index("elbow"), Err(Error::UnknownJoint { .. })));
+    assert!(matches!(
+        chain.fk(&[0.0; 6]),
+        Err(Error::DimensionMismatch { .. })
+    ));
+    assert!(matches!(
+        chain.fk(&[0.0, f64::NAN, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        Err(Error::NonFinite { index: 1, .. })
+    ));
+    assert!(matches!(
+        chain.variable_index("elbow"),
+        Err(Error::UnknownJoint { .. })
+    ));
     let held = HashMap::from([("torso_lift_joint".to_owned(), 2.0)]);
-    assert!(matches!(load_group(&robot, "arm", None, &held), Err(Error::OutOfLimits { .. })));
+    assert!(matches!(
+        load_group(&robot, "arm", None, &held),
+        Err(Error::OutOfLimits { .. })
+    ));
 }

@@ -17,33 +17,56 @@ fn every_task_retargets_smoothly_with_the_expected_key_poses() {
         let held = HashMap::from([("torso_lift_joint".to_owned(), task.torso_height_m)]);
         let arm = load_group(&robot, "arm", None, &held).unwrap();
         let frames = task.scripted_hand_recording(30.0, 0.002, 7).unwrap();
-        let options = RetargetOptions { initial_q: Some(task.start_q.clone()), ..RetargetOptions::default() };
-        let (demo, report) =
-            retarget(&frames, &arm, &options, ar_meta("d", "fetch", "arm", Some(kind.name())), kind.name()).unwrap();
+        let options = RetargetOptions {
+            initial_q: Some(task.start_q.clone()),
+            ..RetargetOptions::default()
+        };
+        let (demo, report) = retarget(
+            &frames,
+            &arm,
+            &options,
+            ar_meta("d", "fetch", "arm", Some(kind.name())),
+            kind.name(),
+        )
+        .unwrap();
         assert_eq!(demo.len(), frames.len());
         assert!(report.max_joint_step < 0.15, "{kind:?}: {report:?}");
         assert!(report.max_position_error_m <= 1e-3, "{kind:?}: {report:?}");
         for (p, f) in demo.ee_poses.iter().zip(&frames) {
-            assert!((p.trans - f.palm.translation.vector).norm() <= 1e-3 + 1e-9, "{kind:?}");
+            assert!(
+                (p.trans - f.palm.translation.vector).norm() <= 1e-3 + 1e-9,
+                "{kind:?}"
+            );
         }
         let keys = detect_key_poses(&demo, &KeyPoseParams::default()).unwrap();
-        let grasps = keys.iter().filter(|k| k.reason == KeyPoseReason::Grasp).count();
-        let releases = keys.iter().filter(|k| k.reason == KeyPoseReason::Release).count();
+        let grasps = keys
+            .iter()
+            .filter(|k| k.reason == KeyPoseReason::Grasp)
+            .count();
+        let releases = keys
+            .iter()
+            .filter(|k| k.reason == KeyPoseReason::Release)
+            .count();
         let corners: Vec<usize> = keys
             .iter()
             .filter(|k| matches!(k.reason, KeyPoseReason::Corner { .. }))
             .map(|k| k.index)
             .collect();
         match kind {
-            TaskKind::PickAndPlace | TaskKind::Pouring => assert_eq!((grasps, releases), (1, 1), "{kind:?} {keys:?}"),
-            TaskKind::Push | TaskKind::Reach => assert_eq!((grasps, releases), (0, 0), "{kind:?} {keys:?}"),
+            TaskKind::PickAndPlace | TaskKind::Pouring => {
+                assert_eq!((grasps, releases), (1, 1), "{kind:?} {keys:?}")
+            }
+            TaskKind::Push | TaskKind::Reach => {
+                assert_eq!((grasps, releases), (0, 0), "{kind:?} {keys:?}")
+            }
         }
         if kind == TaskKind::Reach {
             // Each of the three waypoints is a paused corner: one key pose near each.
             for g in &task.goals {
                 let near = corners.iter().any(|&i| {
                     let p = demo.ee_poses[i].trans;
-                    ((p.x - g[0]).powi(2) + (p.y - g[1]).powi(2) + (p.z - g[2]).powi(2)).sqrt() < 0.03
+                    ((p.x - g[0]).powi(2) + (p.y - g[1]).powi(2) + (p.z - g[2]).powi(2)).sqrt()
+                        < 0.03
                 });
                 assert!(near, "no key pose near waypoint {g:?}: {corners:?}");
             }

@@ -7,14 +7,54 @@ use pyo3::create_exception;
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
 
-create_exception!(arcade, ArcadeError, PyException, "Base class of all ARCADE errors.");
-create_exception!(arcade, UrdfError, ArcadeError, "A robot description that cannot be used: malformed URDF, unsupported joints, unknown links or groups.");
-create_exception!(arcade, InputError, ArcadeError, "An argument with the wrong shape, a non-finite value, a joint value outside its limits, an unknown joint.");
-create_exception!(arcade, FileError, ArcadeError, "A file that cannot be read or written.");
-create_exception!(arcade, IkError, ArcadeError, "Inverse kinematics found no configuration within tolerance.");
-create_exception!(arcade, ValidationError, ArcadeError, "DTW validation cannot run on the given data.");
-create_exception!(arcade, DatasetError, ArcadeError, "A dataset or recording that cannot be read or written.");
-create_exception!(arcade, PlanningError, ArcadeError, "Motion planning or candidate generation failed.");
+create_exception!(
+    arcade,
+    ArcadeError,
+    PyException,
+    "Base class of all ARCADE errors."
+);
+create_exception!(
+    arcade,
+    UrdfError,
+    ArcadeError,
+    "A robot description that cannot be used: malformed URDF, unsupported joints, unknown links or groups."
+);
+create_exception!(
+    arcade,
+    InputError,
+    ArcadeError,
+    "An argument with the wrong shape, a non-finite value, a joint value outside its limits, an unknown joint."
+);
+create_exception!(
+    arcade,
+    FileError,
+    ArcadeError,
+    "A file that cannot be read or written."
+);
+create_exception!(
+    arcade,
+    IkError,
+    ArcadeError,
+    "Inverse kinematics found no configuration within tolerance."
+);
+create_exception!(
+    arcade,
+    ValidationError,
+    ArcadeError,
+    "DTW validation cannot run on the given data."
+);
+create_exception!(
+    arcade,
+    DatasetError,
+    ArcadeError,
+    "A dataset or recording that cannot be read or written."
+);
+create_exception!(
+    arcade,
+    PlanningError,
+    ArcadeError,
+    "Motion planning or candidate generation failed."
+);
 
 /// The message of an error and its sources, on one line.
 pub fn chain_message(e: &dyn std::error::Error) -> String {
@@ -37,6 +77,7 @@ pub fn core_error(e: arcade_core::Error) -> PyErr {
     let msg = chain_message(&e);
     match e {
         E::Io { .. } => FileError::new_err(msg),
+        E::Dataset { .. } | E::Cdr { .. } => DatasetError::new_err(msg),
         E::IkFailed { .. } => IkError::new_err(msg),
         E::DimensionMismatch { .. }
         | E::NonFinite { .. }

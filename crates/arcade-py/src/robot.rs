@@ -44,7 +44,9 @@ fn from_matrix(m: &numpy::ndarray::ArrayView2<'_, f64>) -> PyResult<Transform> {
         }
         t.trans[r] = m[[r, 3]];
     }
-    let err = (t.rot.transpose() * t.rot - nalgebra::Matrix3::identity()).abs().max();
+    let err = (t.rot.transpose() * t.rot - nalgebra::Matrix3::identity())
+        .abs()
+        .max();
     if err > 1e-6 {
         return Err(InputError::new_err(format!(
             "the pose's rotation is not orthonormal (|R^T R - I| = {err:.2e})"
@@ -78,20 +80,25 @@ impl Robot {
         for d in package_dirs.unwrap_or_default() {
             packages = packages.with_search_dir(d);
         }
-        let mut robot =
-            arcade_core::Robot::from_urdf_file(&path, &LoadOptions { packages }).map_err(core_error)?;
+        let mut robot = arcade_core::Robot::from_urdf_file(&path, &LoadOptions { packages })
+            .map_err(core_error)?;
         if arcade_core::fetch::is_fetch_like(&robot) {
             arcade_core::fetch::apply_fetch_acceleration_limits(&mut robot).map_err(core_error)?;
         }
-        Ok(Self { inner: Arc::new(robot) })
+        Ok(Self {
+            inner: Arc::new(robot),
+        })
     }
 
     /// Parses URDF text.
     #[staticmethod]
     fn from_urdf_string(text: &str) -> PyResult<Self> {
-        let robot = arcade_core::Robot::from_urdf_str(text, "URDF string", None, &LoadOptions::default())
-            .map_err(core_error)?;
-        Ok(Self { inner: Arc::new(robot) })
+        let robot =
+            arcade_core::Robot::from_urdf_str(text, "URDF string", None, &LoadOptions::default())
+                .map_err(core_error)?;
+        Ok(Self {
+            inner: Arc::new(robot),
+        })
     }
 
     /// Robot name.
@@ -142,13 +149,22 @@ impl Robot {
 
     /// Names of the planning groups.
     fn group_names(&self) -> Vec<String> {
-        planning_groups(&self.inner).into_iter().map(|g| g.name).collect()
+        planning_groups(&self.inner)
+            .into_iter()
+            .map(|g| g.name)
+            .collect()
     }
 
     /// A planning group as a kinematic chain; joints outside it are held at `held[name]` (default 0).
     #[pyo3(signature = (name, tip = None, held = None))]
-    fn group(&self, name: &str, tip: Option<&str>, held: Option<HashMap<String, f64>>) -> PyResult<Group> {
-        let chain = load_group(&self.inner, name, tip, &held.unwrap_or_default()).map_err(core_error)?;
+    fn group(
+        &self,
+        name: &str,
+        tip: Option<&str>,
+        held: Option<HashMap<String, f64>>,
+    ) -> PyResult<Group> {
+        let chain =
+            load_group(&self.inner, name, tip, &held.unwrap_or_default()).map_err(core_error)?;
         Ok(Group {
             robot: Arc::clone(&self.inner),
             chain,
@@ -175,11 +191,21 @@ pub struct Group {
 
 impl Group {
     fn q_vec(&self, q: &PyReadonlyArray1<'_, f64>) -> PyResult<Vec<f64>> {
-        let v = q.as_slice().map(<[f64]>::to_vec).unwrap_or_else(|_| q.as_array().to_vec());
-        arcade_core::error::check_len(&format!("configuration of group '{}'", self.chain.name), self.chain.dof(), v.len())
-            .map_err(core_error)?;
-        arcade_core::error::check_finite(&format!("configuration of group '{}'", self.chain.name), &v)
-            .map_err(core_error)?;
+        let v = q
+            .as_slice()
+            .map(<[f64]>::to_vec)
+            .unwrap_or_else(|_| q.as_array().to_vec());
+        arcade_core::error::check_len(
+            &format!("configuration of group '{}'", self.chain.name),
+            self.chain.dof(),
+            v.len(),
+        )
+        .map_err(core_error)?;
+        arcade_core::error::check_finite(
+            &format!("configuration of group '{}'", self.chain.name),
+            &v,
+        )
+        .map_err(core_error)?;
         Ok(v)
     }
 }
@@ -219,30 +245,53 @@ impl Group {
     /// Lower position limits (-inf for continuous joints).
     #[getter]
     fn lower<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.chain.joints().iter().map(|j| j.limits.lower).collect::<Vec<_>>().into_pyarray(py)
+        self.chain
+            .joints()
+            .iter()
+            .map(|j| j.limits.lower)
+            .collect::<Vec<_>>()
+            .into_pyarray(py)
     }
 
     /// Upper position limits (+inf for continuous joints).
     #[getter]
     fn upper<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.chain.joints().iter().map(|j| j.limits.upper).collect::<Vec<_>>().into_pyarray(py)
+        self.chain
+            .joints()
+            .iter()
+            .map(|j| j.limits.upper)
+            .collect::<Vec<_>>()
+            .into_pyarray(py)
     }
 
     /// Velocity limits.
     #[getter]
     fn velocity_limits<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        self.chain.joints().iter().map(|j| j.limits.velocity).collect::<Vec<_>>().into_pyarray(py)
+        self.chain
+            .joints()
+            .iter()
+            .map(|j| j.limits.velocity)
+            .collect::<Vec<_>>()
+            .into_pyarray(py)
     }
 
     /// Tip pose (4x4) for configuration `q`.
-    fn fk<'py>(&self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn fk<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let q = self.q_vec(&q)?;
         let t = self.chain.fk(&q).map_err(core_error)?;
         Ok(to_matrix(&t).into_pyarray(py))
     }
 
     /// Tip poses (n, 4, 4) for configurations (n, dof). Releases the GIL.
-    fn fk_batch<'py>(&self, py: Python<'py>, qs: PyReadonlyArray2<'py, f64>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    fn fk_batch<'py>(
+        &self,
+        py: Python<'py>,
+        qs: PyReadonlyArray2<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let shape = qs.as_array().shape().to_vec();
         if shape[1] != self.chain.dof() {
             return Err(InputError::new_err(format!(
@@ -263,13 +312,18 @@ impl Group {
             .map_err(core_error)?;
         let mut arr = Array3::<f64>::zeros((n, 4, 4));
         for (k, t) in out.iter().enumerate() {
-            arr.slice_mut(numpy::ndarray::s![k, .., ..]).assign(&to_matrix(t));
+            arr.slice_mut(numpy::ndarray::s![k, .., ..])
+                .assign(&to_matrix(t));
         }
         Ok(arr.into_pyarray(py))
     }
 
     /// Geometric Jacobian (6, dof): rows vx, vy, vz, wx, wy, wz in the base frame.
-    fn jacobian<'py>(&self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    fn jacobian<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let q = self.q_vec(&q)?;
         let jac = self.chain.jacobian(&q).map_err(core_error)?;
         let mut arr = Array2::<f64>::zeros((6, self.chain.dof()));
@@ -282,14 +336,21 @@ impl Group {
     }
 
     /// Poses (n_links, 4, 4) of all robot links, in `Robot.link_names` order.
-    fn link_poses<'py>(&self, py: Python<'py>, q: PyReadonlyArray1<'py, f64>) -> PyResult<Bound<'py, PyArray3<f64>>> {
+    fn link_poses<'py>(
+        &self,
+        py: Python<'py>,
+        q: PyReadonlyArray1<'py, f64>,
+    ) -> PyResult<Bound<'py, PyArray3<f64>>> {
         let q = self.q_vec(&q)?;
         let mut full = vec![0.0; self.robot.joints.len()];
         let mut poses = vec![Transform::IDENTITY; self.robot.links.len()];
-        self.chain.link_poses(&self.robot, &q, &mut full, &mut poses).map_err(core_error)?;
+        self.chain
+            .link_poses(&self.robot, &q, &mut full, &mut poses)
+            .map_err(core_error)?;
         let mut arr = Array3::<f64>::zeros((poses.len(), 4, 4));
         for (k, t) in poses.iter().enumerate() {
-            arr.slice_mut(numpy::ndarray::s![k, .., ..]).assign(&to_matrix(t));
+            arr.slice_mut(numpy::ndarray::s![k, .., ..])
+                .assign(&to_matrix(t));
         }
         Ok(arr.into_pyarray(py))
     }
@@ -313,11 +374,16 @@ impl Group {
         } else if let Ok(p) = target.extract::<PyReadonlyArray1<'py, f64>>() {
             let p = p.as_array();
             if p.len() != 3 {
-                return Err(InputError::new_err(format!("a position target needs 3 values, got {}", p.len())));
+                return Err(InputError::new_err(format!(
+                    "a position target needs 3 values, got {}",
+                    p.len()
+                )));
             }
             IkTarget::Position(nalgebra::Vector3::new(p[0], p[1], p[2]))
         } else {
-            return Err(InputError::new_err("target must be a float64 4x4 pose or a 3-vector"));
+            return Err(InputError::new_err(
+                "target must be a float64 4x4 pose or a 3-vector",
+            ));
         };
         let seed = seed.map(|s| self.q_vec(&s)).transpose()?;
         let options = IkOptions {
@@ -334,7 +400,11 @@ impl Group {
                 solver.solve(&target, seed.as_deref(), &options, &mut rng)
             })
             .map_err(core_error)?;
-        Ok((sol.q.into_pyarray(py), sol.position_error_m, sol.rotation_error_rad))
+        Ok((
+            sol.q.into_pyarray(py),
+            sol.position_error_m,
+            sol.rotation_error_rad,
+        ))
     }
 
     fn __repr__(&self) -> String {

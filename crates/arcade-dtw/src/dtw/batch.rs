@@ -1,0 +1,587 @@
+//! The batched DTW kernel: one query against `L` candidates at once, candidates in SIMD lanes.
+//!
+//! # Why our own kernel
+//! Algorithm 2 computes `N x (H - 1)` DTWs per run (22,000 for the BENCHMARKS.md workload). The
+//! peer tools do one pair at a time: dtaidistance's C `distance_matrix_fast` reaches about 2e8
+//! cells/s per core and a plain two-row Rust loop 3-4.5e8, because the DTW recurrence is a
+//! dependency chain along each row that a single pair cannot vectorise. Putting `L` *different
+//! candidates* in the lanes of a vector makes every operation of the recurrence a full-width SIMD
+//! operation with no shuffles at all, which is where the 10-19x of BENCHMARKS.md section 1 comes
+//! from. No crate offers this layout, so we write it (and keep it bit-identical to the scalar
+//! kernel so that the choice of kernel never changes a validation decision).
+//!
+//! # Speed
+//! Per cell and lane vector the kernel issues `3 D + 2` floating-point instructions (`D`
+//! subtractions, `D` multiplications, `D - 1` additions, two `min`, one addition; one more `min`
+//! when abandoning): 26 at `D = 8`, against the 19 of BENCHMARKS.md's ceiling, which assumes fused
+//! multiply-adds. Those would round differently from the scalar kernel, so they are not used,
+//! and the ceiling is about 2/3 of that table's (on the 2-core Sapphire Rapids machines, about
+//! 2e9 cells/s per core for AVX-512). The kernel reaches about 1.1-1.4e9 cells/s per core there
+//! at `D = 8`, 4-5x the scalar kernel and 4-8x dtaidistance measured side by side;
+//! `examples/dtw_throughput.rs` measures it all, ceiling included.
+//!
+//! # Layout
+//! The candidates of one batch are interleaved lane by lane: value `d` of point `j` of the
+//! candidate in lane `l` is `data[j * dims + d][l]` (a `[f64; L]` per (point, dimension)).
+//! Candidates shorter than the longest one are padded by repeating their last point; their result
+//! is read at *their own* final cell: lane `l` finishes at row `lens[l] - 1`. Since a cell only
+//! depends on cells of earlier or equal rows and columns, padding rows after a lane's final row
+//! cannot change it. Unused lanes get a one-point dummy candidate. Callers that care about speed
+//! group candidates of similar lengths ([`crate::Validator`] sorts them by length).
+//!
+//! The matrix is traversed with the *candidates* on the rows (outer loop) and the query on the
+//! columns (inner loop), so that all lanes share the row length (`n`, the query's) and a lane's
+//! result is complete at a row boundary. One row of `n` lane vectors is updated in place (the
+//! up-neighbour is read just before it is overwritten, the diagonal is carried in a register).
+//! That is the transpose of what [`super::scalar`] computes for `(query, candidate)`, which is the
+//! same number bit for bit: the cost and the three-way `min` are symmetric.
+//!
+//! # Exactness across kernels
+//! Each lane performs exactly the scalar kernel's operations: `t = q - c; s = t * t` for the first
+//! dimension, `s += t * t` for the others in order, `s + min(min(up, diag), left)`. There is no
+//! fused multiply-add (Rust never contracts `a * b + c`, and none is written), so every kernel
+//! gives bit-identical results; the tests check that for every kernel this CPU supports.
+//!
+//! # Instruction sets
+//! The kernel is plain Rust over fixed-size `[f64; L]` arrays, which LLVM turns into vector
+//! instructions. It is compiled once per level: inside `#[target_feature(enable = "avx512f")]`
+//! and `#[target_feature(enable = "avx2")]` wrappers (x86-64 only) and for the build's baseline
+//! (SSE2 on x86-64, NEON on aarch64); [`SimdLevel::detect`] picks the best one at run time with
+//! `is_x86_feature_detected!`, so a portable build uses AVX-512 where the CPU has it. Each level
+//! is also compiled for `D = 1..=8` as a constant (unrolled dimension loop) plus a generic `D`.
+//! The lane counts (16, 8 and 4 candidates per batch: two registers per lane vector, which
+//! measured best) are [`SimdLevel::lanes`].
+//!
+//! # Early abandoning
+//! With per-lane budgets the kernel tracks each lane's row minimum; a lane whose row minimum
+//! exceeds its budget is finished as abandoned (exact, see [`super::scalar`]), and
+//! the batch stops as soon as every lane is finished or abandoned.
+
+use std::fmt;
+
+use super::{Outcome, min2};
+use crate::error::{Error, Result, Which};
+use crate::series::Series;
+
+/// An instruction-set level of the batched kernel.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum SimdLevel {
+    /// x86-64 AVX-512F (512-bit vectors, 8 f64 per register).
+    Avx512,
+    /// x86-64 AVX2 (256-bit vectors; FMA is deliberately not enabled).
+    Avx2,
+    /// The build's baseline instruction set (SSE2 on x86-64, NEON on aarch64, scalar elsewhere).
+    Portable,
+}
+
+/// Lanes (candidates per batch) of the AVX-512 kernel: two 512-bit registers per lane vector.
+pub(crate) const AVX512_LANES: usize = 16;
+/// Lanes of the AVX2 kernel: two 256-bit registers per lane vector.
+pub(crate) const AVX2_LANES: usize = 8;
+/// Lanes of the portable kernel.
+pub(crate) const PORTABLE_LANES: usize = 4;
+
+impl SimdLevel {
+    /// The best level this CPU supports.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return SimdLevel::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return SimdLevel::Avx2;
+            }
+        }
+        SimdLevel::Portable
+    }
+
+    /// Whether this CPU can run this level.
+    pub fn is_supported(self) -> bool {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            SimdLevel::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(target_arch = "x86_64")]
+            SimdLevel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            SimdLevel::Portable => true,
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// Every level this CPU supports, best first (always ends with [`SimdLevel::Portable`]).
+    pub fn supported() -> Vec<SimdLevel> {
+        [SimdLevel::Avx512, SimdLevel::Avx2, SimdLevel::Portable]
+            .into_iter()
+            .filter(|l| l.is_supported())
+            .collect()
+    }
+
+    /// Number of candidates the kernel of this level processes at once.
+    pub fn lanes(self) -> usize {
+        match self {
+            SimdLevel::Avx512 => AVX512_LANES,
+            SimdLevel::Avx2 => AVX2_LANES,
+            SimdLevel::Portable => PORTABLE_LANES,
+        }
+    }
+
+    /// A short name ("avx512", "avx2", "portable").
+    pub fn name(self) -> &'static str {
+        match self {
+            SimdLevel::Avx512 => "avx512",
+            SimdLevel::Avx2 => "avx2",
+            SimdLevel::Portable => "portable",
+        }
+    }
+
+    pub(crate) fn require(self) -> Result<Self> {
+        if self.is_supported() {
+            Ok(self)
+        } else {
+            Err(Error::UnsupportedSimd { level: self })
+        }
+    }
+}
+
+impl fmt::Display for SimdLevel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Interleaved candidates of one batch plus the kernel's row buffer, reused between batches.
+pub(crate) struct Lanes<const L: usize> {
+    /// `data[j * dims + d][l]`: value `d` of point `j` of lane `l`, `max_len * dims` entries.
+    data: Vec<[f64; L]>,
+    /// Points per lane (`>= 1`); unused lanes hold a one-point dummy.
+    lens: [usize; L],
+    /// `max(lens)`.
+    max_len: usize,
+    /// The in-place DP row, one lane vector per query point.
+    row: Vec<[f64; L]>,
+}
+
+impl<const L: usize> Lanes<L> {
+    pub(crate) fn new() -> Self {
+        Self {
+            data: Vec::new(),
+            lens: [1; L],
+            max_len: 1,
+            row: Vec::new(),
+        }
+    }
+
+    /// Interleaves up to `L` candidates (row-major, `dims` values per point, each non-empty);
+    /// lanes past the last candidate get a dummy. Extra candidates are ignored.
+    pub(crate) fn load<'c>(
+        &mut self,
+        candidates: impl IntoIterator<Item = &'c [f64]>,
+        dims: usize,
+    ) {
+        let mut slices: [&[f64]; L] = [&[]; L];
+        let mut count = 0;
+        for (slot, c) in slices.iter_mut().zip(candidates) {
+            *slot = c;
+            count += 1;
+        }
+        let dims = dims.max(1);
+        self.max_len = slices
+            .iter()
+            .map(|s| s.len() / dims)
+            .max()
+            .unwrap_or(1)
+            .max(1);
+        self.data.clear();
+        self.data.resize(self.max_len * dims, [0.0; L]);
+        for (lane, s) in slices.iter().enumerate() {
+            let len = s.len() / dims;
+            self.lens[lane] = if lane < count { len.max(1) } else { 1 };
+            if len == 0 {
+                continue; // dummy lane: zeros
+            }
+            // Point j of this lane is point min(j, len - 1) of the candidate.
+            let last = &s[(len - 1) * dims..len * dims];
+            let points = s.chunks_exact(dims).chain(std::iter::repeat(last));
+            for (dst, src) in self.data.chunks_exact_mut(dims).zip(points) {
+                for (v, x) in dst.iter_mut().zip(src) {
+                    v[lane] = *x;
+                }
+            }
+        }
+    }
+
+    /// Runs `kernel` for `query` (row-major, `dims` values per point, non-empty) against the
+    /// loaded lanes and returns one outcome per lane.
+    fn run_with(
+        &mut self,
+        query: &[f64],
+        dims: usize,
+        budgets: &[f64; L],
+        kernel: impl FnOnce(&Args<'_, L>, &mut Vec<[f64; L]>, &mut [Outcome; L]),
+    ) -> [Outcome; L] {
+        let mut out = [Outcome::Finished(f64::INFINITY); L];
+        let args = Args {
+            query,
+            dims: dims.max(1),
+            data: &self.data,
+            lens: &self.lens,
+            max_len: self.max_len,
+            budgets,
+        };
+        kernel(&args, &mut self.row, &mut out);
+        out
+    }
+}
+
+/// One batch with the kernel of one instruction-set level: `(lanes, abandon, query, dims,
+/// budgets) -> outcomes`. With `abandon`, lane `l` stops once a row minimum exceeds `budgets[l]`;
+/// otherwise `budgets` is ignored.
+pub(crate) type Runner<const L: usize> =
+    fn(&mut Lanes<L>, bool, &[f64], usize, &[f64; L]) -> [Outcome; L];
+
+/// Calls `$kernel::<ABANDON, DIMS>($args)` with the dimension as a constant for 1..=8 (so that the
+/// per-dimension loop is unrolled and the index arithmetic folds away) and `DIMS = 0` (read from
+/// the arguments) otherwise.
+macro_rules! by_dims {
+    ($kernel:ident, $abandon:expr, $dims:expr, $($arg:expr),*) => {
+        match ($abandon, $dims) {
+            (false, 1) => $kernel::<false, 1>($($arg),*),
+            (false, 2) => $kernel::<false, 2>($($arg),*),
+            (false, 3) => $kernel::<false, 3>($($arg),*),
+            (false, 4) => $kernel::<false, 4>($($arg),*),
+            (false, 5) => $kernel::<false, 5>($($arg),*),
+            (false, 6) => $kernel::<false, 6>($($arg),*),
+            (false, 7) => $kernel::<false, 7>($($arg),*),
+            (false, 8) => $kernel::<false, 8>($($arg),*),
+            (false, _) => $kernel::<false, 0>($($arg),*),
+            (true, 1) => $kernel::<true, 1>($($arg),*),
+            (true, 2) => $kernel::<true, 2>($($arg),*),
+            (true, 3) => $kernel::<true, 3>($($arg),*),
+            (true, 4) => $kernel::<true, 4>($($arg),*),
+            (true, 5) => $kernel::<true, 5>($($arg),*),
+            (true, 6) => $kernel::<true, 6>($($arg),*),
+            (true, 7) => $kernel::<true, 7>($($arg),*),
+            (true, 8) => $kernel::<true, 8>($($arg),*),
+            (true, _) => $kernel::<true, 0>($($arg),*),
+        }
+    };
+}
+
+/// The generic kernel with runtime dimensions, for a level this CPU lacks (never selected by
+/// the public API, which checks support first).
+fn fallback<const L: usize>(
+    abandon: bool,
+    args: &Args<'_, L>,
+    row: &mut Vec<[f64; L]>,
+    out: &mut [Outcome; L],
+) {
+    if abandon {
+        kernel::<L, true, 0>(args, row, out);
+    } else {
+        kernel::<L, false, 0>(args, row, out);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+fn kernel_avx512<const ABANDON: bool, const DIMS: usize>(
+    args: &Args<'_, AVX512_LANES>,
+    row: &mut Vec<[f64; AVX512_LANES]>,
+    out: &mut [Outcome; AVX512_LANES],
+) {
+    kernel::<AVX512_LANES, ABANDON, DIMS>(args, row, out);
+}
+
+/// The AVX-512 [`Runner`].
+pub(crate) fn run_avx512(
+    lanes: &mut Lanes<AVX512_LANES>,
+    abandon: bool,
+    query: &[f64],
+    dims: usize,
+    budgets: &[f64; AVX512_LANES],
+) -> [Outcome; AVX512_LANES] {
+    lanes.run_with(query, dims, budgets, |args, row, out| {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU supports AVX-512F (checked on the line above).
+            unsafe { by_dims!(kernel_avx512, abandon, args.dims, args, row, out) };
+            return;
+        }
+        fallback(abandon, args, row, out);
+    })
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn kernel_avx2<const ABANDON: bool, const DIMS: usize>(
+    args: &Args<'_, AVX2_LANES>,
+    row: &mut Vec<[f64; AVX2_LANES]>,
+    out: &mut [Outcome; AVX2_LANES],
+) {
+    kernel::<AVX2_LANES, ABANDON, DIMS>(args, row, out);
+}
+
+/// The AVX2 [`Runner`].
+pub(crate) fn run_avx2(
+    lanes: &mut Lanes<AVX2_LANES>,
+    abandon: bool,
+    query: &[f64],
+    dims: usize,
+    budgets: &[f64; AVX2_LANES],
+) -> [Outcome; AVX2_LANES] {
+    lanes.run_with(query, dims, budgets, |args, row, out| {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2 (checked on the line above).
+            unsafe { by_dims!(kernel_avx2, abandon, args.dims, args, row, out) };
+            return;
+        }
+        fallback(abandon, args, row, out);
+    })
+}
+
+fn kernel_portable<const ABANDON: bool, const DIMS: usize>(
+    args: &Args<'_, PORTABLE_LANES>,
+    row: &mut Vec<[f64; PORTABLE_LANES]>,
+    out: &mut [Outcome; PORTABLE_LANES],
+) {
+    kernel::<PORTABLE_LANES, ABANDON, DIMS>(args, row, out);
+}
+
+/// The portable [`Runner`].
+pub(crate) fn run_portable(
+    lanes: &mut Lanes<PORTABLE_LANES>,
+    abandon: bool,
+    query: &[f64],
+    dims: usize,
+    budgets: &[f64; PORTABLE_LANES],
+) -> [Outcome; PORTABLE_LANES] {
+    lanes.run_with(query, dims, budgets, |args, row, out| {
+        by_dims!(kernel_portable, abandon, args.dims, args, row, out);
+    })
+}
+
+/// The inputs of one kernel call.
+struct Args<'a, const L: usize> {
+    query: &'a [f64],
+    dims: usize,
+    data: &'a [[f64; L]],
+    lens: &'a [usize; L],
+    max_len: usize,
+    budgets: &'a [f64; L],
+}
+
+/// The batched recurrence; see the module docs. Inlined into each instruction-set wrapper.
+/// `DIMS > 0` is the (constant) dimension, which must equal `args.dims`; `DIMS = 0` reads it
+/// from `args`.
+#[inline(always)]
+fn kernel<const L: usize, const ABANDON: bool, const DIMS: usize>(
+    args: &Args<'_, L>,
+    row: &mut Vec<[f64; L]>,
+    out: &mut [Outcome; L],
+) {
+    let dims = if DIMS == 0 { args.dims } else { DIMS };
+    let n = args.query.len() / dims;
+    // Before the first row the row holds the virtual row -1: all infinite (its column -1, the
+    // zero, is the initial diagonal below).
+    row.clear();
+    row.resize(n, [f64::INFINITY; L]);
+    let mut done = [false; L];
+    for (j, cand) in args.data.chunks_exact(dims).take(args.max_len).enumerate() {
+        let Some((c0, c_rest)) = cand.split_first() else {
+            return;
+        };
+        let mut diag = if j == 0 { [0.0; L] } else { [f64::INFINITY; L] };
+        let mut left = [f64::INFINITY; L];
+        let mut row_min = [f64::INFINITY; L];
+        for (q, cell) in args.query.chunks_exact(dims).zip(row.iter_mut()) {
+            let Some((q0, q_rest)) = q.split_first() else {
+                return;
+            };
+            let mut cost = [0.0; L];
+            for l in 0..L {
+                let t = q0 - c0[l];
+                cost[l] = t * t;
+            }
+            for (qd, cd) in q_rest.iter().zip(c_rest) {
+                for l in 0..L {
+                    let t = qd - cd[l];
+                    cost[l] += t * t;
+                }
+            }
+            let up = *cell;
+            let mut v = [0.0; L];
+            for l in 0..L {
+                v[l] = cost[l] + min2(min2(up[l], diag[l]), left[l]);
+            }
+            *cell = v;
+            diag = up;
+            left = v;
+            if ABANDON {
+                for l in 0..L {
+                    row_min[l] = min2(row_min[l], v[l]);
+                }
+            }
+        }
+        // `left` is now column n - 1 of row j.
+        let mut all_done = true;
+        for l in 0..L {
+            if done[l] {
+                continue;
+            }
+            if args.lens[l] == j + 1 {
+                // A lane's last row is never checked for abandoning (like the scalar kernel).
+                out[l] = Outcome::Finished(left[l]);
+                done[l] = true;
+            } else if ABANDON && row_min[l] > args.budgets[l] {
+                out[l] = Outcome::Abandoned {
+                    row_min: row_min[l],
+                };
+                done[l] = true;
+            } else {
+                all_done = false;
+            }
+        }
+        if all_done {
+            return;
+        }
+    }
+}
+
+/// Runs `query` against `candidates` in batches of `L`, in the given order.
+fn costs_impl<const L: usize>(
+    runner: Runner<L>,
+    query: Series<'_>,
+    candidates: &[Series<'_>],
+    budgets: Option<&[f64]>,
+) -> Vec<Outcome> {
+    let mut lanes = Lanes::<L>::new();
+    let mut out = Vec::with_capacity(candidates.len());
+    for (k, chunk) in candidates.chunks(L).enumerate() {
+        lanes.load(chunk.iter().map(|s| s.data()), query.dims());
+        let mut lane_budgets = [f64::INFINITY; L];
+        if let Some(b) = budgets {
+            for (dst, src) in lane_budgets.iter_mut().zip(b.iter().skip(k * L)) {
+                *dst = *src;
+            }
+        }
+        let res = runner(
+            &mut lanes,
+            budgets.is_some(),
+            query.data(),
+            query.dims(),
+            &lane_budgets,
+        );
+        out.extend_from_slice(&res[..chunk.len()]);
+    }
+    out
+}
+
+fn costs(
+    level: SimdLevel,
+    query: Series<'_>,
+    candidates: &[Series<'_>],
+    budgets: Option<&[f64]>,
+) -> Result<Vec<Outcome>> {
+    let level = level.require()?;
+    query.check(Which::Query)?;
+    for (k, c) in candidates.iter().enumerate() {
+        c.check_dims(query.dims(), Which::Candidate(k as u64))?;
+    }
+    if let Some(b) = budgets
+        && b.len() != candidates.len()
+    {
+        return Err(Error::BudgetCount {
+            candidates: candidates.len(),
+            budgets: b.len(),
+        });
+    }
+    Ok(match level {
+        SimdLevel::Avx512 => costs_impl(run_avx512, query, candidates, budgets),
+        SimdLevel::Avx2 => costs_impl(run_avx2, query, candidates, budgets),
+        SimdLevel::Portable => costs_impl(run_portable, query, candidates, budgets),
+    })
+}
+
+/// Squared DTW costs of `query` against every candidate with the kernel of `level`, in candidate
+/// order. Bit-identical to [`super::squared_cost`]`(query, candidate, None)`.
+///
+/// Candidates are batched in the order given; group candidates of similar lengths for speed.
+/// Errors: `level` not supported by this CPU, an empty or non-finite series, a dimension mismatch
+/// (candidates are named by position).
+pub fn squared_costs(
+    query: Series<'_>,
+    candidates: &[Series<'_>],
+    level: SimdLevel,
+) -> Result<Vec<f64>> {
+    Ok(costs(level, query, candidates, None)?
+        .into_iter()
+        .map(|o| match o {
+            Outcome::Finished(x) | Outcome::Abandoned { row_min: x } => x,
+        })
+        .collect())
+}
+
+/// Like [`squared_costs`], with early abandoning: candidate `k` gives `None` once a row minimum
+/// of its cost matrix exceeds `max_squared_costs[k]`. Rows are candidate points, so the results
+/// are exactly those of [`super::squared_cost_or_abandon`]`(candidate, query, None, budget)`
+/// (note the order: the other orientation checks other rows).
+pub fn squared_costs_or_abandon(
+    query: Series<'_>,
+    candidates: &[Series<'_>],
+    max_squared_costs: &[f64],
+    level: SimdLevel,
+) -> Result<Vec<Option<f64>>> {
+    Ok(costs(level, query, candidates, Some(max_squared_costs))?
+        .into_iter()
+        .map(|o| match o {
+            Outcome::Finished(x) => Some(x),
+            Outcome::Abandoned { .. } => None,
+        })
+        .collect())
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn detected_level_is_supported() {
+        let best = SimdLevel::detect();
+        assert!(best.is_supported());
+        assert_eq!(SimdLevel::supported().first(), Some(&best));
+        assert_eq!(SimdLevel::supported().last(), Some(&SimdLevel::Portable));
+    }
+
+    #[test]
+    fn padding_and_dummy_lanes() {
+        // Lengths 1, 2, 3 in one batch (and dummy lanes): each result read at its own row.
+        let q = [0.0, 1.0, 2.0];
+        let c1 = [5.0];
+        let c2 = [0.0, 2.0];
+        let c3 = [0.0, 1.0, 2.0];
+        let mut lanes = Lanes::<PORTABLE_LANES>::new();
+        lanes.load([&c1[..], &c2[..], &c3[..]], 1);
+        let out = run_portable(&mut lanes, false, &q, 1, &[f64::INFINITY; PORTABLE_LANES]);
+        assert_eq!(out[0], Outcome::Finished(25.0 + 16.0 + 9.0));
+        assert_eq!(out[1], Outcome::Finished(1.0));
+        assert_eq!(out[2], Outcome::Finished(0.0));
+    }
+
+    #[test]
+    fn abandoning_lanes_stop() {
+        let q = [0.0, 1.0, 2.0];
+        let c = [0.0, 2.0, 2.0];
+        let mut lanes = Lanes::<PORTABLE_LANES>::new();
+        lanes.load([&c[..], &c[..]], 1);
+        let mut budgets = [f64::INFINITY; PORTABLE_LANES];
+        budgets[1] = 0.5;
+        let out = run_portable(&mut lanes, true, &q, 1, &budgets);
+        assert_eq!(out[0], Outcome::Finished(1.0));
+        // Candidate rows: [0, 1, 5], [4, 1, 1], [8, 2, 1]: the min of row 1 is 1 > 0.5.
+        assert_eq!(out[1], Outcome::Abandoned { row_min: 1.0 });
+    }
+}

@@ -1,0 +1,540 @@
+//! Automatic validation at scale: the paper's Algorithm 2.
+//!
+//! Given the accepted set `A` (`H >= 2` demonstrations, chosen by the user):
+//!
+//! 1. `S_i = sum_{j != i} DTW(A_i, A_j)` for every `i` (the pairwise matrix is computed once, it
+//!    is symmetric) and the threshold `T = beta * min(S)`;
+//! 2. for each candidate `c` with global index `k`: draw `l` uniformly from `0..H`, compute
+//!    `delta = sum_{i != l} DTW(c, A_i)` and accept `c` iff `delta <= T`.
+//!
+//! Sums run over `i` in ascending order, starting from `0.0`, so the numbers are reproducible
+//! bit for bit; every DTW is the same number whichever kernel computes it (see
+//! [`crate::dtw::batch`]).
+//!
+//! # The draw of `l`
+//! `l` depends on `(seed, k)` only, through [`left_out_index`]: stream `k` of a `ChaCha8Rng` seeded
+//! with `seed_from_u64(seed ^ LEFT_OUT_DOMAIN)`, one `random_range(0..H)` draw (as `u64`). The XOR
+//! with a constant keeps this stream apart from the generator's own per-candidate stream (which
+//! is derived from the same `(seed, k)`), so that `l` is not a function of the random numbers
+//! that shaped the candidate. Decisions are therefore identical for any thread count, batch split
+//! or kernel.
+//!
+//! # Early abandoning (exact)
+//! Floating-point addition of a non-negative number never decreases a sum, so once the partial
+//! sum of a candidate's completed DTWs exceeds `T`, its final `delta` does too: it is rejected
+//! without computing the rest. Inside one DTW with partial sum `P` the kernel gets a squared-cost
+//! budget `B`, the largest `x` with `fl(P + sqrt(x)) <= T` (found by bisection on the bit
+//! pattern, so that rounding is accounted for exactly; in real numbers `B ~ (T - P)^2`). Once a
+//! whole row of the cost matrix has its minimum above `B`, the final squared cost `x` is above
+//! `B` too, `fl(P + sqrt(x)) > T`, and the candidate is rejected. The decision is always the one
+//! of the full computation; only `delta` is then a lower bound (flagged `abandoned`).
+//!
+//! # Parallelism
+//! Candidates are processed in parallel with rayon, in the current thread pool (use
+//! `ThreadPool::install` to choose one). With the batched kernel the work is organised by
+//! accepted demonstration: for `i = 0..H`, the candidates still open and with `l != i` are sorted
+//! by length, packed `L` to a batch, and the batches run in parallel; abandoned candidates drop
+//! out of later batches, so early abandoning saves whole lanes. Results are in candidate order.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+use crate::dtw::batch::{Lanes, Runner, SimdLevel, run_avx2, run_avx512, run_portable};
+use crate::dtw::{Outcome, scalar};
+use crate::error::{Error, Result, Which};
+use crate::series::Series;
+
+/// Constant XORed into the seed of the stream that draws `l` (ASCII "arcdtwlo").
+pub const LEFT_OUT_DOMAIN: u64 = 0x6172_6364_7477_6c6f;
+
+/// The index `l` in `0..accepted_count` left out of candidate `index`'s sum (see the module
+/// docs). Returns 0 when `accepted_count` is 0.
+pub fn left_out_index(seed: u64, index: u64, accepted_count: usize) -> usize {
+    if accepted_count == 0 {
+        return 0;
+    }
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ LEFT_OUT_DOMAIN);
+    rng.set_stream(index);
+    let l = rng.random_range(0..accepted_count as u64);
+    // l < accepted_count, which is a usize.
+    usize::try_from(l).unwrap_or(0)
+}
+
+/// Which DTW kernel [`Validator::validate`] uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Kernel {
+    /// The batched kernel at the best level this CPU supports.
+    Auto,
+    /// One pair at a time ([`crate::dtw::scalar`]).
+    Scalar,
+    /// The batched kernel at this level (must be supported by the CPU).
+    Batch(SimdLevel),
+}
+
+/// Options of a [`Validator`]. None of them changes a decision, only the time taken.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ValidatorOptions {
+    /// Stop a candidate as soon as its sum is known to exceed the threshold (default `true`).
+    pub early_abandon: bool,
+    /// The DTW kernel (default [`Kernel::Auto`]).
+    pub kernel: Kernel,
+}
+
+impl Default for ValidatorOptions {
+    fn default() -> Self {
+        Self {
+            early_abandon: true,
+            kernel: Kernel::Auto,
+        }
+    }
+}
+
+/// The verdict on one candidate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decision {
+    /// Global index of the candidate (`first_index + position`).
+    pub index: u64,
+    /// Whether `delta <= threshold`.
+    pub accepted: bool,
+    /// The accepted demonstration `l` left out of the sum.
+    pub left_out: usize,
+    /// `sum_{i != l} DTW(candidate, accepted_i)`; a lower bound (`> threshold`) when `abandoned`.
+    pub delta: f64,
+    /// Whether early abandoning stopped this candidate before its sum was complete.
+    pub abandoned: bool,
+}
+
+/// Algorithm 2, set up once for an accepted set and then applied to batches of candidates.
+///
+/// ```
+/// use arcade_dtw::{Series, Validator};
+/// let a0 = [0.0, 1.0, 2.0, 3.0];
+/// let a1 = [0.0, 1.0, 1.0, 3.0];
+/// let a2 = [0.0, 2.0, 2.0, 3.0];
+/// let accepted: Vec<Series> = [&a0[..], &a1, &a2]
+///     .iter()
+///     .map(|d| Series::new(d, 1))
+///     .collect::<Result<_, _>>()?;
+/// let validator = Validator::new(&accepted, 1.0)?;
+/// let good = [0.0, 1.0, 2.0, 3.0];
+/// let bad = [5.0, 5.0, 5.0, 5.0];
+/// let candidates = [Series::new(&good, 1)?, Series::new(&bad, 1)?];
+/// let decisions = validator.validate(&candidates, 42, 0)?;
+/// assert!(decisions[0].accepted);
+/// assert!(!decisions[1].accepted);
+/// # Ok::<(), arcade_dtw::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct Validator {
+    dims: usize,
+    accepted: Vec<Vec<f64>>,
+    /// `H x H` row-major pairwise DTW distances, zero diagonal.
+    distances: Vec<f64>,
+    s_values: Vec<f64>,
+    min_s: f64,
+    beta: f64,
+    threshold: f64,
+    options: ValidatorOptions,
+}
+
+/// Per-candidate running state, shared by the scalar and batched paths so that both apply the
+/// same arithmetic in the same order.
+#[derive(Debug, Clone, Copy, Default)]
+struct Progress {
+    partial: f64,
+    /// `Some(lower bound)` once abandoned.
+    lower_bound: Option<f64>,
+}
+
+impl Progress {
+    fn is_open(&self) -> bool {
+        self.lower_bound.is_none()
+    }
+
+    fn budget(&self, early_abandon: bool, threshold: f64) -> f64 {
+        if early_abandon {
+            squared_budget(self.partial, threshold)
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Adds the outcome of one DTW; `more` says whether DTWs remain after it.
+    fn record(&mut self, outcome: Outcome, more: bool, early_abandon: bool, threshold: f64) {
+        match outcome {
+            Outcome::Finished(sq) => {
+                self.partial += sq.sqrt();
+                if early_abandon && more && self.partial > threshold {
+                    self.lower_bound = Some(self.partial);
+                }
+            }
+            Outcome::Abandoned { row_min } => {
+                self.lower_bound = Some(self.partial + row_min.sqrt());
+            }
+        }
+    }
+
+    fn decision(&self, index: u64, left_out: usize, threshold: f64) -> Decision {
+        match self.lower_bound {
+            Some(lb) => Decision {
+                index,
+                accepted: false,
+                left_out,
+                delta: lb,
+                abandoned: true,
+            },
+            None => Decision {
+                index,
+                accepted: self.partial <= threshold,
+                left_out,
+                delta: self.partial,
+                abandoned: false,
+            },
+        }
+    }
+}
+
+/// Whether a DTW against accepted demo `i` is followed by another one for a candidate with
+/// left-out index `l` among `h`.
+fn more_after(i: usize, l: usize, h: usize) -> bool {
+    let last = if l + 1 == h {
+        h.saturating_sub(2)
+    } else {
+        h - 1
+    };
+    i < last
+}
+
+/// The largest squared cost `x >= 0` with `fl(partial + sqrt(x)) <= threshold`:
+/// `f64::INFINITY` if every `x` fits, `f64::NEG_INFINITY` if none does.
+///
+/// `x -> fl(partial + sqrt(x))` is non-decreasing (correctly rounded `sqrt` and `+` are
+/// monotone) and non-negative doubles are ordered like their bit patterns, so bisection on the
+/// bits finds the boundary exactly in at most 63 steps.
+pub(crate) fn squared_budget(partial: f64, threshold: f64) -> f64 {
+    let fits = |x: f64| partial + x.sqrt() <= threshold;
+    if !fits(0.0) {
+        return f64::NEG_INFINITY;
+    }
+    if fits(f64::INFINITY) {
+        return f64::INFINITY;
+    }
+    let (mut lo, mut hi) = (0u64, f64::INFINITY.to_bits());
+    while hi - lo > 1 {
+        let mid = lo + (hi - lo) / 2;
+        if fits(f64::from_bits(mid)) {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    f64::from_bits(lo)
+}
+
+impl Validator {
+    /// Sets Algorithm 2 up for `accepted` (copied) with acceptance factor `beta`: computes the
+    /// pairwise DTW matrix (in parallel), `S` and the threshold `T = beta * min(S)`.
+    ///
+    /// Errors: fewer than two accepted demonstrations ([`Error::TooFewAccepted`]), `beta` not
+    /// finite and positive, an empty or non-finite series, series of different dimensions.
+    pub fn new(accepted: &[Series<'_>], beta: f64) -> Result<Self> {
+        let h = accepted.len();
+        if h < 2 {
+            return Err(Error::TooFewAccepted { count: h });
+        }
+        if !(beta.is_finite() && beta > 0.0) {
+            return Err(Error::InvalidBeta { beta });
+        }
+        let dims = accepted.first().map_or(1, Series::dims);
+        for (i, a) in accepted.iter().enumerate() {
+            a.check_dims(dims, Which::Accepted(i))?;
+        }
+        let accepted: Vec<Vec<f64>> = accepted.iter().map(|a| a.data().to_vec()).collect();
+        let pairs: Vec<(usize, usize)> = (0..h)
+            .flat_map(|i| (i + 1..h).map(move |j| (i, j)))
+            .collect();
+        let pair_distances: Vec<f64> = pairs
+            .par_iter()
+            .map_init(Vec::new, |rows, &(i, j)| {
+                match scalar::squared_cost::<false>(
+                    &accepted[i],
+                    &accepted[j],
+                    dims,
+                    None,
+                    f64::INFINITY,
+                    rows,
+                ) {
+                    Outcome::Finished(x) | Outcome::Abandoned { row_min: x } => x.sqrt(),
+                }
+            })
+            .collect();
+        let mut distances = vec![0.0; h * h];
+        for (&(i, j), &d) in pairs.iter().zip(&pair_distances) {
+            distances[i * h + j] = d;
+            distances[j * h + i] = d;
+        }
+        let s_values: Vec<f64> = distances
+            .chunks_exact(h)
+            .enumerate()
+            .map(|(i, row)| {
+                let mut s = 0.0;
+                for (j, d) in row.iter().enumerate() {
+                    if j != i {
+                        s += d;
+                    }
+                }
+                s
+            })
+            .collect();
+        let min_s = s_values.iter().copied().fold(f64::INFINITY, f64::min);
+        Ok(Self {
+            dims,
+            accepted,
+            distances,
+            s_values,
+            min_s,
+            beta,
+            threshold: beta * min_s,
+            options: ValidatorOptions::default(),
+        })
+    }
+
+    /// Replaces the options. Errors if a batched kernel level is not supported by this CPU.
+    pub fn with_options(mut self, options: ValidatorOptions) -> Result<Self> {
+        if let Kernel::Batch(level) = options.kernel {
+            level.require()?;
+        }
+        self.options = options;
+        Ok(self)
+    }
+
+    /// The current options.
+    pub fn options(&self) -> ValidatorOptions {
+        self.options
+    }
+
+    /// `S_i = sum_{j != i} DTW(A_i, A_j)`, one per accepted demonstration.
+    pub fn s_values(&self) -> &[f64] {
+        &self.s_values
+    }
+
+    /// `min(S)`.
+    pub fn min_s(&self) -> f64 {
+        self.min_s
+    }
+
+    /// The acceptance threshold `T = beta * min(S)`.
+    pub fn threshold(&self) -> f64 {
+        self.threshold
+    }
+
+    /// The acceptance factor beta.
+    pub fn beta(&self) -> f64 {
+        self.beta
+    }
+
+    /// Values per point of the accepted set (candidates must match).
+    pub fn dims(&self) -> usize {
+        self.dims
+    }
+
+    /// `H`, the number of accepted demonstrations.
+    pub fn accepted_count(&self) -> usize {
+        self.accepted.len()
+    }
+
+    /// `DTW(A_i, A_j)` (0 on the diagonal), or `None` out of range.
+    pub fn accepted_distance(&self, i: usize, j: usize) -> Option<f64> {
+        let h = self.accepted.len();
+        if i < h && j < h {
+            self.distances.get(i * h + j).copied()
+        } else {
+            None
+        }
+    }
+
+    /// Validates `candidates`; candidate `j` has global index `first_index + j` (wrapping), which
+    /// alone (with `seed`) determines its left-out index. Returns one [`Decision`] per candidate,
+    /// in order; an empty list gives an empty result.
+    ///
+    /// Errors (checked before any work): a candidate that is empty, non-finite, or of another
+    /// dimension than the accepted set.
+    pub fn validate(
+        &self,
+        candidates: &[Series<'_>],
+        seed: u64,
+        first_index: u64,
+    ) -> Result<Vec<Decision>> {
+        let index = |j: usize| first_index.wrapping_add(j as u64);
+        for (j, c) in candidates.iter().enumerate() {
+            c.check_dims(self.dims, Which::Candidate(index(j)))?;
+        }
+        let h = self.accepted.len();
+        let left_out: Vec<usize> = (0..candidates.len())
+            .map(|j| left_out_index(seed, index(j), h))
+            .collect();
+        let progress = match self.options.kernel {
+            Kernel::Scalar => self.run_scalar(candidates, &left_out),
+            Kernel::Auto => self.run_batch(SimdLevel::detect(), candidates, &left_out),
+            Kernel::Batch(level) => self.run_batch(level.require()?, candidates, &left_out),
+        };
+        Ok(progress
+            .iter()
+            .zip(&left_out)
+            .enumerate()
+            .map(|(j, (p, &l))| p.decision(index(j), l, self.threshold))
+            .collect())
+    }
+
+    fn run_scalar(&self, candidates: &[Series<'_>], left_out: &[usize]) -> Vec<Progress> {
+        let (ea, t, h) = (
+            self.options.early_abandon,
+            self.threshold,
+            self.accepted.len(),
+        );
+        candidates
+            .par_iter()
+            .zip(left_out)
+            .map_init(Vec::new, |rows, (c, &l)| {
+                let mut p = Progress::default();
+                for (i, a) in self.accepted.iter().enumerate() {
+                    if i == l {
+                        continue;
+                    }
+                    if !p.is_open() {
+                        break;
+                    }
+                    let budget = p.budget(ea, t);
+                    let out = if ea {
+                        scalar::squared_cost::<true>(c.data(), a, self.dims, None, budget, rows)
+                    } else {
+                        scalar::squared_cost::<false>(c.data(), a, self.dims, None, budget, rows)
+                    };
+                    p.record(out, more_after(i, l, h), ea, t);
+                }
+                p
+            })
+            .collect()
+    }
+
+    fn run_batch(
+        &self,
+        level: SimdLevel,
+        candidates: &[Series<'_>],
+        left_out: &[usize],
+    ) -> Vec<Progress> {
+        match level {
+            SimdLevel::Avx512 => self.run_lanes(run_avx512, candidates, left_out),
+            SimdLevel::Avx2 => self.run_lanes(run_avx2, candidates, left_out),
+            SimdLevel::Portable => self.run_lanes(run_portable, candidates, left_out),
+        }
+    }
+
+    fn run_lanes<const L: usize>(
+        &self,
+        runner: Runner<L>,
+        candidates: &[Series<'_>],
+        left_out: &[usize],
+    ) -> Vec<Progress> {
+        let (ea, t, h) = (
+            self.options.early_abandon,
+            self.threshold,
+            self.accepted.len(),
+        );
+        let mut progress = vec![Progress::default(); candidates.len()];
+        // Sorted by length (then index) so that a batch wastes little on padding.
+        let mut order: Vec<usize> = (0..candidates.len()).collect();
+        order.sort_by_key(|&j| (candidates[j].len(), j));
+        let mut active = Vec::with_capacity(order.len());
+        for (i, a) in self.accepted.iter().enumerate() {
+            active.clear();
+            active.extend(
+                order
+                    .iter()
+                    .copied()
+                    .filter(|&j| progress[j].is_open() && left_out[j] != i),
+            );
+            if active.is_empty() {
+                if progress.iter().all(|p| !p.is_open()) {
+                    break;
+                }
+                continue;
+            }
+            let outcomes: Vec<[Outcome; L]> = active
+                .par_chunks(L)
+                .map_init(Lanes::<L>::new, |lanes, chunk| {
+                    lanes.load(chunk.iter().map(|&j| candidates[j].data()), self.dims);
+                    let mut budgets = [f64::NEG_INFINITY; L];
+                    for (b, &j) in budgets.iter_mut().zip(chunk) {
+                        *b = progress[j].budget(ea, t);
+                    }
+                    runner(lanes, ea, a, self.dims, &budgets)
+                })
+                .collect();
+            for (chunk, out) in active.chunks(L).zip(&outcomes) {
+                for (&j, &o) in chunk.iter().zip(out) {
+                    progress[j].record(o, more_after(i, left_out[j], h), ea, t);
+                }
+            }
+        }
+        progress
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn budget_is_exact_boundary() {
+        for &(p, t) in &[
+            (0.0, 1.0),
+            (999.99, 1000.0),
+            (3.0, 10.0),
+            (0.1, 0.3),
+            (1e-300, 1e-290),
+            (1.0, 1.0),
+            (0.0, 0.0),
+        ] {
+            let b = squared_budget(p, t);
+            assert!(p + b.sqrt() <= t, "{p} {t}");
+            assert!(p + b.next_up().sqrt() > t, "{p} {t}");
+        }
+        assert_eq!(squared_budget(2.0, 1.0), f64::NEG_INFINITY);
+        assert_eq!(squared_budget(2.0, f64::INFINITY), f64::INFINITY);
+        // Rounding counts: 1 + sqrt(x) rounds to 1 for x up to about (2^-53)^2.
+        assert!(squared_budget(1.0, 1.0) > 0.0);
+    }
+
+    #[test]
+    fn more_after_counts_remaining_sums() {
+        // h = 3, l = 2: sums over i = 0, 1.
+        assert!(more_after(0, 2, 3));
+        assert!(!more_after(1, 2, 3));
+        // h = 3, l = 0: sums over i = 1, 2.
+        assert!(more_after(1, 0, 3));
+        assert!(!more_after(2, 0, 3));
+        // h = 2, l = 1: only i = 0.
+        assert!(!more_after(0, 1, 2));
+    }
+
+    #[test]
+    fn left_out_is_in_range_and_stable() {
+        for k in 0..200 {
+            let l = left_out_index(7, k, 5);
+            assert!(l < 5);
+            assert_eq!(l, left_out_index(7, k, 5));
+        }
+        let mut counts = [0usize; 4];
+        for k in 0..4000 {
+            counts[left_out_index(1, k, 4)] += 1;
+        }
+        assert!(
+            counts.iter().all(|&c| (850..1150).contains(&c)),
+            "{counts:?}"
+        );
+    }
+}
