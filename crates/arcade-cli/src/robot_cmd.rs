@@ -60,23 +60,17 @@ fn finite_or_null(v: f64) -> Value {
 
 /// Loads the robot that `--urdf` and `--package-dir` name.
 pub fn load_robot(urdf: Option<&PathBuf>, package_dirs: &[String]) -> Result<Robot> {
-    match urdf {
-        None => Ok(arcade_core::fetch::fetch()?),
-        Some(path) => {
-            let mut packages = PackageResolver::new();
-            for d in package_dirs {
-                packages = match d.split_once('=') {
-                    Some((name, dir)) => packages.with_package(name, dir),
-                    None => packages.with_search_dir(d),
-                };
-            }
-            let mut robot = Robot::from_urdf_file(path, &LoadOptions { packages })?;
-            if arcade_core::fetch::is_fetch_like(&robot) {
-                arcade_core::fetch::apply_fetch_acceleration_limits(&mut robot)?;
-            }
-            Ok(robot)
-        }
+    let mut packages = PackageResolver::new();
+    for d in package_dirs {
+        packages = match d.split_once('=') {
+            Some((name, dir)) => packages.with_package(name, dir),
+            None => packages.with_search_dir(d),
+        };
     }
+    Ok(arcade_core::fetch::load_robot(
+        urdf.map(PathBuf::as_path),
+        &LoadOptions { packages },
+    )?)
 }
 
 /// Runs the subcommand.

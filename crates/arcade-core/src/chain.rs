@@ -9,10 +9,10 @@
 
 use std::collections::HashMap;
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 
 use crate::error::{Error, Result, check_finite, check_len};
-use crate::robot::{JointKind, JointLimits, Robot, joint_motion, list_names};
+use crate::robot::{JointKind, JointLimits, Motion, Robot, list_names};
 use crate::transform::Transform;
 
 /// Which links a group spans and which of their joints it moves.
@@ -27,73 +27,6 @@ pub struct GroupSpec {
     /// The movable joints the group controls, in chain order; `None` means all
     /// movable joints on the path.
     pub joints: Option<Vec<String>>,
-}
-
-/// How a joint moves its child frame; principal axes get a fast path.
-#[derive(Clone, Copy, Debug)]
-enum Motion {
-    RotX(f64),
-    RotY(f64),
-    RotZ(f64),
-    Rot(Vector3<f64>),
-    Slide(Vector3<f64>),
-}
-
-impl Motion {
-    fn new(kind: JointKind, axis: Vector3<f64>) -> Self {
-        let principal = |k: usize| {
-            let mut e = [0.0; 3];
-            e[k] = 1.0;
-            let e = Vector3::from(e);
-            if (axis - e).norm() < 1e-15 {
-                Some(1.0)
-            } else if (axis + e).norm() < 1e-15 {
-                Some(-1.0)
-            } else {
-                None
-            }
-        };
-        match kind {
-            JointKind::Prismatic => Motion::Slide(axis),
-            _ => {
-                if let Some(s) = principal(0) {
-                    Motion::RotX(s)
-                } else if let Some(s) = principal(1) {
-                    Motion::RotY(s)
-                } else if let Some(s) = principal(2) {
-                    Motion::RotZ(s)
-                } else {
-                    Motion::Rot(axis)
-                }
-            }
-        }
-    }
-
-    #[inline(always)]
-    fn apply(&self, t: &mut Transform, q: f64) {
-        match *self {
-            Motion::RotX(s) => {
-                let (sn, c) = (s * q).sin_cos();
-                t.rotate_local_x(sn, c);
-            }
-            Motion::RotY(s) => {
-                let (sn, c) = (s * q).sin_cos();
-                t.rotate_local_y(sn, c);
-            }
-            Motion::RotZ(s) => {
-                let (sn, c) = (s * q).sin_cos();
-                t.rotate_local_z(sn, c);
-            }
-            Motion::Rot(axis) => {
-                let r =
-                    nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), q);
-                t.rot *= r.matrix();
-            }
-            Motion::Slide(axis) => {
-                t.trans += t.rot * (axis * q);
-            }
-        }
-    }
 }
 
 /// One variable of a chain.
@@ -215,13 +148,12 @@ impl KinematicChain {
                     limits: joint.limits,
                     axis: joint.axis,
                     pre: acc.mul(&joint.origin),
-                    motion: Motion::new(joint.kind, joint.axis),
+                    motion: joint.motion,
                 });
                 acc = Transform::IDENTITY;
             } else {
-                acc = acc
-                    .mul(&joint.origin)
-                    .mul(&joint_motion(joint, template[ji]));
+                acc = acc.mul(&joint.origin);
+                joint.motion.apply(&mut acc, template[ji]);
             }
         }
         Ok(Self {
@@ -432,10 +364,5 @@ impl KinematicChain {
                 }
             })
             .collect()
-    }
-
-    /// Rotation of the tip for `q`, a convenience for tests.
-    pub fn tip_rotation(&self, q: &[f64]) -> Result<Matrix3<f64>> {
-        Ok(self.fk(q)?.rot)
     }
 }

@@ -52,8 +52,22 @@ pub fn fetch() -> Result<Robot> {
     let mut robot =
         Robot::from_urdf_str(FETCH_URDF, "embedded Fetch", None, &LoadOptions::default())?;
     apply_fetch_acceleration_limits(&mut robot)?;
-    robot.origin = "embedded Fetch".to_owned();
     Ok(robot)
+}
+
+/// The robot a user names: the URDF at `path` (with Fetch's acceleration limits
+/// when it has Fetch's joints), or the embedded Fetch when `path` is `None`.
+pub fn load_robot(path: Option<&std::path::Path>, options: &LoadOptions) -> Result<Robot> {
+    match path {
+        None => fetch(),
+        Some(p) => {
+            let mut robot = Robot::from_urdf_file(p, options)?;
+            if is_fetch_like(&robot) {
+                apply_fetch_acceleration_limits(&mut robot)?;
+            }
+            Ok(robot)
+        }
+    }
 }
 
 /// Whether `robot` has Fetch's arm and torso joints (so the Fetch groups apply).

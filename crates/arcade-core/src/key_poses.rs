@@ -151,47 +151,33 @@ pub fn detect_key_poses_raw(
         }
     }
     let w = params.half_window;
-    let mut run: Option<KeyPose> = None;
-    let mut last_corner_index = usize::MAX;
+    // The current run of adjacent corner steps: its slowest step (index, angle,
+    // density) and the index of its last step.
+    let mut run: Option<((usize, f64, f64), usize)> = None;
+    let corner_pose = |(index, angle_rad, density_m): (usize, f64, f64)| KeyPose {
+        index,
+        reason: KeyPoseReason::Corner {
+            angle_rad,
+            density_m,
+        },
+    };
     for i in 0..positions.len() {
-        let corner = compute_angle(positions, i, w, params.min_arm_m).and_then(|angle_rad| {
-            if angle_rad >= params.sharp_turn_angle_rad {
-                return None;
+        let corner = compute_angle(positions, i, w, params.min_arm_m)
+            .filter(|&angle| angle < params.sharp_turn_angle_rad)
+            .map(|angle| (i, angle, compute_density(positions, i, w)))
+            .filter(|&(_, _, density)| density < params.dense_region_m);
+        let Some(c) = corner else { continue };
+        run = match run {
+            Some((best, last)) if last + 1 == i => Some((if c.2 < best.2 { c } else { best }, i)),
+            Some((best, _)) => {
+                out.push(corner_pose(best));
+                Some((c, i))
             }
-            let density_m = compute_density(positions, i, w);
-            (density_m < params.dense_region_m).then_some(KeyPoseReason::Corner {
-                angle_rad,
-                density_m,
-            })
-        });
-        if let Some(reason) = corner {
-            let density = match reason {
-                KeyPoseReason::Corner { density_m, .. } => density_m,
-                _ => f64::INFINITY,
-            };
-            run = match run {
-                Some(r) if last_corner_index.wrapping_add(1) == i => {
-                    let r_density = match r.reason {
-                        KeyPoseReason::Corner { density_m, .. } => density_m,
-                        _ => f64::INFINITY,
-                    };
-                    Some(if density < r_density {
-                        KeyPose { index: i, reason }
-                    } else {
-                        r
-                    })
-                }
-                Some(r) => {
-                    out.push(r);
-                    Some(KeyPose { index: i, reason })
-                }
-                None => Some(KeyPose { index: i, reason }),
-            };
-            last_corner_index = i;
-        }
+            None => Some((c, i)),
+        };
     }
-    if let Some(r) = run {
-        out.push(r);
+    if let Some((best, _)) = run {
+        out.push(corner_pose(best));
     }
     out.sort_by_key(|k| k.index);
     Ok(out)

@@ -97,6 +97,8 @@ pub struct Joint {
     pub limits: JointLimits,
     /// Viscous damping, where the URDF gives it.
     pub damping: Option<f64>,
+    /// The motion at a joint value (fast path for principal axes).
+    pub(crate) motion: Motion,
 }
 
 /// A collision or visual shape.
@@ -270,32 +272,82 @@ impl Robot {
         for (li, link) in self.links.iter().enumerate().skip(1) {
             if let Some(ji) = link.parent_joint {
                 let joint = &self.joints[ji];
-                let parent = out[joint.parent];
-                out[li] = parent
-                    .mul(&joint.origin)
-                    .mul(&joint_motion(joint, q_by_joint[ji]));
+                let mut t = out[joint.parent].mul(&joint.origin);
+                joint.motion.apply(&mut t, q_by_joint[ji]);
+                out[li] = t;
             }
         }
         Ok(())
     }
 }
 
-/// The transform a joint adds at value `q` (joint frame to child frame).
-pub fn joint_motion(joint: &Joint, q: f64) -> Transform {
-    match joint.kind {
-        JointKind::Fixed => Transform::IDENTITY,
-        JointKind::Prismatic => Transform {
-            rot: nalgebra::Matrix3::identity(),
-            trans: joint.axis * q,
-        },
-        JointKind::Revolute | JointKind::Continuous => Transform {
-            rot: *nalgebra::Rotation3::from_axis_angle(
-                &nalgebra::Unit::new_unchecked(joint.axis),
-                q,
-            )
-            .matrix(),
-            trans: Vector3::zeros(),
-        },
+/// How a joint moves its child frame; principal axes get a fast path.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum Motion {
+    Fixed,
+    RotX(f64),
+    RotY(f64),
+    RotZ(f64),
+    Rot(Vector3<f64>),
+    Slide(Vector3<f64>),
+}
+
+impl Motion {
+    pub(crate) fn new(kind: JointKind, axis: Vector3<f64>) -> Self {
+        let principal = |k: usize| {
+            let mut e = [0.0; 3];
+            e[k] = 1.0;
+            let e = Vector3::from(e);
+            if (axis - e).norm() < 1e-15 {
+                Some(1.0)
+            } else if (axis + e).norm() < 1e-15 {
+                Some(-1.0)
+            } else {
+                None
+            }
+        };
+        match kind {
+            JointKind::Fixed => Motion::Fixed,
+            JointKind::Prismatic => Motion::Slide(axis),
+            _ => {
+                if let Some(s) = principal(0) {
+                    Motion::RotX(s)
+                } else if let Some(s) = principal(1) {
+                    Motion::RotY(s)
+                } else if let Some(s) = principal(2) {
+                    Motion::RotZ(s)
+                } else {
+                    Motion::Rot(axis)
+                }
+            }
+        }
+    }
+
+    #[inline(always)]
+    pub(crate) fn apply(&self, t: &mut Transform, q: f64) {
+        match *self {
+            Motion::Fixed => {}
+            Motion::RotX(s) => {
+                let (sn, c) = (s * q).sin_cos();
+                t.rotate_local_x(sn, c);
+            }
+            Motion::RotY(s) => {
+                let (sn, c) = (s * q).sin_cos();
+                t.rotate_local_y(sn, c);
+            }
+            Motion::RotZ(s) => {
+                let (sn, c) = (s * q).sin_cos();
+                t.rotate_local_z(sn, c);
+            }
+            Motion::Rot(axis) => {
+                let r =
+                    nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(axis), q);
+                t.rot *= r.matrix();
+            }
+            Motion::Slide(axis) => {
+                t.trans += t.rot * (axis * q);
+            }
+        }
     }
 }
 
@@ -515,6 +567,7 @@ fn build(
                 acceleration,
             },
             damping: j.dynamics.as_ref().map(|d| d.damping),
+            motion: Motion::new(kind, axis),
         });
     }
     let links = order

@@ -100,14 +100,14 @@ fn embedded_fetch_matches_reference_poses() {
     check_reference(&fetch().unwrap());
 }
 
-/// Runs against the official Fetch URDF when `ARCADE_OFFICIAL_FETCH_URDF` names
-/// it (the file is not part of this repository: its licence forbids copying).
+/// The same reference poses through the official Fetch URDF. The file is not part
+/// of this repository (its licence forbids copying), so the test is opt-in:
+/// `ARCADE_OFFICIAL_FETCH_URDF=/path/to/fetch.urdf cargo test -p arcade-core --test kinematics -- --ignored`
 #[test]
-fn official_fetch_urdf_matches_reference_poses_when_given() {
-    let Some(path) = std::env::var_os("ARCADE_OFFICIAL_FETCH_URDF") else {
-        eprintln!("ARCADE_OFFICIAL_FETCH_URDF not set: official URDF check not run");
-        return;
-    };
+#[ignore = "needs ARCADE_OFFICIAL_FETCH_URDF: the official Fetch URDF is not shipped"]
+fn official_fetch_urdf_matches_reference_poses() {
+    let path = std::env::var_os("ARCADE_OFFICIAL_FETCH_URDF")
+        .expect("set ARCADE_OFFICIAL_FETCH_URDF to the official fetch.urdf");
     let robot = Robot::from_urdf_file(path, &LoadOptions::default()).unwrap();
     check_reference(&robot);
 }

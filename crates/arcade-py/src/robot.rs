@@ -80,11 +80,8 @@ impl Robot {
         for d in package_dirs.unwrap_or_default() {
             packages = packages.with_search_dir(d);
         }
-        let mut robot = arcade_core::Robot::from_urdf_file(&path, &LoadOptions { packages })
+        let robot = arcade_core::fetch::load_robot(Some(&path), &LoadOptions { packages })
             .map_err(core_error)?;
-        if arcade_core::fetch::is_fetch_like(&robot) {
-            arcade_core::fetch::apply_fetch_acceleration_limits(&mut robot).map_err(core_error)?;
-        }
         Ok(Self {
             inner: Arc::new(robot),
         })

@@ -15,10 +15,10 @@ use std::path::Path;
 
 use mcap::records::MessageHeader;
 
-use super::file::{AtomicOutput, dataset_error, map_mcap, mcap_reason};
+use super::file::{create_ros2_writer, dataset_error, map_mcap, mcap_reason};
 use super::messages::{Header, JointState, RosMessage, StringMsg, Time, schema_name_matches};
 use super::writer::write_error;
-use super::{MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING, TOPIC_JOINT_STATES};
+use super::{MESSAGE_ENCODING, SCHEMA_ENCODING, TOPIC_JOINT_STATES};
 use crate::error::{Error, Result};
 
 /// One `sensor_msgs/msg/JointState` message of a bag.
@@ -226,17 +226,7 @@ pub fn write_joint_state_bag(
         .collect();
     order.sort_by_key(|&(t, kind, i)| (t, kind, i));
 
-    let (output, file) = AtomicOutput::create(path)?;
-    let library = format!(
-        "arcade-core {}; {}",
-        env!("CARGO_PKG_VERSION"),
-        mcap::LIBRARY_IDENTIFIER
-    );
-    let mut writer = mcap::WriteOptions::new()
-        .profile(PROFILE)
-        .library(library)
-        .create(file)
-        .map_err(|e| write_error(e, path))?;
+    let (output, mut writer) = create_ros2_writer(path)?;
     let no_metadata = BTreeMap::new();
     let joint_channel = if samples.is_empty() {
         None

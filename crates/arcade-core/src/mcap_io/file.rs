@@ -212,3 +212,21 @@ impl Drop for AtomicOutput {
         }
     }
 }
+
+/// Starts an MCAP writer with the ROS 2 profile on an [`AtomicOutput`] for `path`.
+pub(crate) fn create_ros2_writer(
+    path: &Path,
+) -> Result<(AtomicOutput, mcap::Writer<BufWriter<File>>)> {
+    let (output, file) = AtomicOutput::create(path)?;
+    let library = format!(
+        "arcade-core {}; {}",
+        env!("CARGO_PKG_VERSION"),
+        mcap::LIBRARY_IDENTIFIER
+    );
+    let writer = mcap::WriteOptions::new()
+        .profile(super::PROFILE)
+        .library(library)
+        .create(file)
+        .map_err(|e| super::writer::write_error(e, path))?;
+    Ok((output, writer))
+}

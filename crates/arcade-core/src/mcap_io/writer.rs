@@ -7,15 +7,14 @@ use std::path::Path;
 
 use mcap::records::MessageHeader;
 
-use super::file::{AtomicOutput, dataset_error};
+use super::file::{AtomicOutput, create_ros2_writer, dataset_error};
 use super::messages::{
     BoolMsg, Header, JointState, Point, Pose, PoseStamped, Quaternion, RosMessage, StringMsg, Time,
 };
 use super::{
     DEFAULT_BASE_FRAME, EPISODE_GAP_NS, EpisodeInfo, FINGER_JOINTS, FIRST_EPISODE_START_NS,
-    FORMAT_VERSION, MESSAGE_ENCODING, METADATA_NAME, PROFILE, SCHEMA_ENCODING, TOPIC_EE_POSE,
-    TOPIC_EPISODE, TOPIC_GRIPPER_CLOSED, TOPIC_JOINT_STATES, TOPIC_ROBOT_DESCRIPTION,
-    seconds_to_ns,
+    FORMAT_VERSION, MESSAGE_ENCODING, METADATA_NAME, SCHEMA_ENCODING, TOPIC_EE_POSE, TOPIC_EPISODE,
+    TOPIC_GRIPPER_CLOSED, TOPIC_JOINT_STATES, TOPIC_ROBOT_DESCRIPTION, seconds_to_ns,
 };
 use crate::demo::{Dataset, DatasetMeta, Demonstration};
 use crate::error::{Error, Result};
@@ -143,17 +142,7 @@ impl DatasetWriter {
         }
         // Fail on bad metadata before creating anything.
         metadata_record(meta, 0)?;
-        let (output, file) = AtomicOutput::create(path)?;
-        let library = format!(
-            "arcade-core {}; {}",
-            env!("CARGO_PKG_VERSION"),
-            mcap::LIBRARY_IDENTIFIER
-        );
-        let mut writer = mcap::WriteOptions::new()
-            .profile(PROFILE)
-            .library(library)
-            .create(file)
-            .map_err(|e| write_error(e, path))?;
+        let (output, mut writer) = create_ros2_writer(path)?;
         let mut add = |topic: &str, type_name: &str, schema: &str| -> Result<u16> {
             let schema_id = writer
                 .add_schema(type_name, SCHEMA_ENCODING, schema.as_bytes())
