@@ -27,6 +27,7 @@ pub mod mcap_io;
 pub mod package;
 pub mod retarget;
 pub mod robot;
+pub mod scene;
 pub mod task;
 pub mod transform;
 pub mod waypoints;
