@@ -7,13 +7,16 @@ computes those primitives from the robot's collision meshes (which the user supp
 part of ARCADE) and checks that a URDF's primitives cover the meshes.
 
 Usage
-  derive_fetch_collision.py MESH_DIR [--emit] [--pad M] [--max-prims N]
-        fit primitives for every link, print them; with --emit print the <collision>/<visual>
-        XML of each link as it goes into fetch.urdf
+  derive_fetch_collision.py MESH_DIR [--emit] [--pad M] [--max-prims N] [--links A,B] [--write URDF]
+        fit primitives for every link (or the listed ones), print them; with --emit print the
+        <collision>/<visual> XML of each link; with --write replace the <collision> elements of
+        those links in URDF (and the comment above them: count and union / hull volume ratio),
+        keeping everything else (kinematics, inertials, visuals)
   derive_fetch_collision.py --check URDF MESH_DIR
         check that every sampled point of every link's mesh (vertices, triangle centroids, edge
         midpoints, random surface points, random interior points) lies inside the union of that
-        link's <collision> primitives; print hull volume, primitive volume and their ratio per link;
+        link's <collision> primitives; print hull volume, primitive volume, union volume (Monte
+        Carlo, where a link has several primitives) and the union / hull ratio per link;
         also check that every inertia is physically valid (positive definite, triangle inequality)
   derive_fetch_collision.py --fk URDF FK_REFERENCE_JSON
         forward kinematics of URDF (numpy) against reference poses
@@ -34,12 +37,22 @@ Method (derive)
   volume wins, except that an axis-aligned shape wins over a rotated one that is less than 2 % smaller
   (tessellation noise otherwise tilts boxes by fractions of a degree), and a rotated shape drops the
   small (< 0.05 rad) angles of its rpy where that costs less than 1 % of its volume.
-  base_link, torso_lift_link and gripper_link (meshes that are not convex, or not box-like) may get
-  up to --max-prims primitives, the others get one: the mesh is cut by a plane normal to x, y or z
-  (the triangles are clipped, so both parts keep the cut's section points), each part gets its own
-  primitive, and the cut is kept if it lowers the total volume by at least 5 %; the part whose cut
-  gains most is cut next. Because every clipped piece and its section lie inside a convex primitive,
-  the union covers the whole solid, not just the vertices.
+  One primitive is too loose around most links (rounded housings, tapered or slanted bodies: 1.2 to
+  1.7 x the hull volume), so a link may get up to --max-prims (default 8) primitives, each fitted as
+  above to one part of the mesh:
+  - base_link, torso_lift_link and gripper_link (meshes that are not convex, or not box-like) are cut
+    greedily, at most 3 parts: the mesh is cut by a plane normal to x, y or z, each part gets its own
+    primitive, and the cut is kept if it lowers the total volume by at least 5 %; the part whose cut
+    gains most is cut next.
+  - every other link is cut into k slabs of equal thickness by parallel planes normal to x, y, z or a
+    principal axis of its mesh; for each k = 2..--max-prims the direction with the least total volume
+    of quickly fitted primitives (aligned box, principal-axes box, cylinders along x, y, z and along
+    the slab normal, sphere) is taken, and a k is kept only where it lowers the total by at least 3 %
+    per extra primitive against the k kept so far (no further slabs once the total is within 6 % of
+    the hull volume). The kept slabs then get the full fit.
+  In both, the triangles are clipped at each plane, so every part keeps the cut's section points;
+  because every clipped part and its section lie inside that part's convex primitive, the union
+  covers the whole solid, not just the vertices (--check verifies it by sampling).
   Finally every primitive is padded by --pad (default 1 mm) and rounded outwards to 0.1 mm: centres are
   rounded first and the sizes recomputed from the rounded pose, so the printed numbers are the ones
   that cover.
@@ -49,6 +62,7 @@ import argparse
 import json
 import math
 import os
+import re
 import struct
 import sys
 import xml.etree.ElementTree as ET
@@ -87,9 +101,6 @@ LINK_MESHES = {
     "torso_fixed_link": [("torso_fixed_link.STL", (0, 0, 0))],
 }
 
-# Links allowed more than one primitive (non-convex or strongly L-shaped meshes).
-MULTI_PRIM_LINKS = {"base_link", "torso_lift_link", "gripper_link"}
-
 # Colours of the primitive visuals (ARCADE's own palette).
 COLOURS = {
     "arcade_dark": "0.30 0.31 0.33 1",
@@ -111,7 +122,14 @@ LINK_COLOUR = {
 }
 
 ALIGN_PREFERENCE = 0.02  # an axis-aligned shape wins over a rotated one less than 2 % smaller
-SPLIT_GAIN = 0.05  # a cut must lower the total primitive volume by 5 %
+# Links whose meshes are not convex (or not box-like): cut greedily by planes normal to x, y or z
+# into at most 3 parts (the method of the first single-primitive derivation). The other links are
+# cut into slabs (decompose_slabs).
+CUT_LINKS = {"base_link", "torso_lift_link", "gripper_link"}
+
+SPLIT_GAIN = 0.03  # each extra primitive must lower the total primitive volume by 3 %
+CUT_GAIN = 0.05  # a greedy cut (base, torso, gripper) must lower the total volume by 5 %
+TIGHT_ENOUGH = 1.06  # no further cuts once the primitives' volume is within 6 % of the hull's
 SIMPLIFY_COST = 0.01  # a rotated shape loses its small tilts (< 0.05 rad) where that costs < 1 %
 GRID = 1e-4  # printed values are multiples of 0.1 mm
 
@@ -368,6 +386,15 @@ def _box_in_frame(P, R, note):
     return Prim("box", R @ ((lo + hi) / 2), R, (hi - lo) / 2, note)
 
 
+def fit_box_pca(P):
+    centred = P - P.mean(0)
+    _, vecs = np.linalg.eigh(centred.T @ centred)
+    R = vecs.copy()
+    if np.linalg.det(R) < 0:
+        R[:, 0] *= -1
+    return _box_in_frame(P, R, "pca")
+
+
 def fit_boxes_oriented(P):
     """Oriented boxes: principal axes, and for each hull face normal the min-area rectangle."""
     H = hull_points(P)
@@ -493,11 +520,17 @@ def fit_sphere(P):
     return Prim("sphere", c, np.eye(3), (r, r, r), "sphere")
 
 
-def best_primitive(P, full=True):
+def best_primitive(P, full=True, axis=None):
+    """The least-volume primitive around P (full: with oriented boxes and optimised cylinder axes;
+    else the quick candidates, plus a cylinder along `axis` where given)."""
     P = hull_points(np.asarray(P, dtype=np.float64))
     cands = [fit_box_aligned(P)] + fit_cylinders(P, full) + [fit_sphere(P)]
+    if axis is not None:
+        cands.append(fit_cylinder(P, axis, "cyl-slab"))
     if full:
         cands += fit_boxes_oriented(P)
+    else:
+        cands.append(fit_box_pca(P))
     aligned = [c for c in cands if c.kind == "sphere" or is_axis_aligned(c.R)]
     best = min(cands, key=lambda c: c.volume)
     best_aligned = min(aligned, key=lambda c: c.volume)
@@ -537,9 +570,9 @@ def simplify_rotation(P, prim, small=0.05, cost=SIMPLIFY_COST):
 # ----------------------------------------------------------------------------------------------
 # Cutting a link's mesh into parts
 # ----------------------------------------------------------------------------------------------
-def clip_triangles(tris, axis, s):
-    """Split triangles by the plane x[axis] = s into the pieces on each side (as triangles)."""
-    d = tris[:, :, axis] - s
+def clip_triangles(tris, normal, s):
+    """Split triangles by the plane x . normal = s into the pieces on each side (as triangles)."""
+    d = tris @ np.asarray(normal, dtype=np.float64) - s
     left = np.all(d <= 0, axis=1)
     right = np.all(d >= 0, axis=1)
     cross = ~(left | right)
@@ -558,9 +591,9 @@ def clip_triangles(tris, axis, s):
     return np.concatenate(L, axis=0), np.concatenate(R, axis=0)
 
 
-def _side_points(verts, edges_a, edges_b, axis, s):
-    dv = verts[:, axis] - s
-    da, db = edges_a[:, axis] - s, edges_b[:, axis] - s
+def _side_points(verts, edges_a, edges_b, normal, s):
+    dv = verts @ normal - s
+    da, db = edges_a @ normal - s, edges_b @ normal - s
     m = da * db < 0
     t = (da[m] / (da[m] - db[m]))[:, None]
     section = edges_a[m] + (edges_b[m] - edges_a[m]) * t
@@ -568,35 +601,36 @@ def _side_points(verts, edges_a, edges_b, axis, s):
 
 
 def best_cut(tris):
-    """The axis-normal cut with the smallest total volume of two (fast-fitted) primitives."""
+    """The cut normal to x, y or z with the smallest total volume of two (fast-fitted) primitives."""
     verts = np.unique(tris.reshape(-1, 3), axis=0)
     e = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]], axis=0)
     ea, eb = e[:, 0], e[:, 1]
     best = None
 
-    def total(axis, s):
-        lp, rp = _side_points(verts, ea, eb, axis, s)
+    def total(normal, s):
+        lp, rp = _side_points(verts, ea, eb, normal, s)
         if len(lp) < 4 or len(rp) < 4:
             return math.inf
         return best_primitive(lp, full=False).volume + best_primitive(rp, full=False).volume
 
-    for axis in range(3):
-        lo, hi = verts[:, axis].min(), verts[:, axis].max()
+    for normal in np.eye(3):
+        proj = verts @ normal
+        lo, hi = proj.min(), proj.max()
         span = hi - lo
         grid = np.linspace(lo + 0.03 * span, hi - 0.03 * span, 25)
-        vals = [total(axis, s) for s in grid]
+        vals = [total(normal, s) for s in grid]
         k = int(np.argmin(vals))
         step = grid[1] - grid[0]
         for s in np.linspace(grid[k] - step, grid[k] + step, 9):
-            v = total(axis, s)
+            v = total(normal, s)
             if v < vals[k]:
                 vals[k], grid[k] = v, s
         if best is None or vals[k] < best[0]:
-            best = (vals[k], axis, float(grid[k]))
+            best = (vals[k], normal, float(grid[k]))
     return best
 
 
-def decompose(tris, max_prims):
+def decompose_cuts(tris, max_prims):
     """Cut greedily while a cut (searched with fast fits, judged with full fits) gains enough."""
     parts = [tris]
     fits = [best_primitive(tris.reshape(-1, 3))]
@@ -616,10 +650,63 @@ def decompose(tris, max_prims):
                 options[i] = option(parts[i], fits[i])
         i = max(range(len(parts)), key=lambda k: options[k][0])
         gain, left, right, fl, fr = options[i]
-        if gain < SPLIT_GAIN * sum(f.volume for f in fits):
+        if gain < CUT_GAIN * sum(f.volume for f in fits):
             break
         parts[i:i + 1], fits[i:i + 1], options[i:i + 1] = [left, right], [fl, fr], [None, None]
     return parts
+
+
+def cut_directions(verts):
+    """Slab normals to try: the link axes x, y, z and the principal axes of the mesh (where they
+    are more than about 5 degrees from every link axis)."""
+    dirs = [np.eye(3)[i] for i in range(3)]
+    H = hull_points(verts)
+    centred = H - H.mean(0)
+    _, vecs = np.linalg.eigh(centred.T @ centred)
+    for i in range(3):
+        v = vecs[:, i] / np.linalg.norm(vecs[:, i])
+        if all(abs(v @ d) < 0.996 for d in dirs):
+            dirs.append(v)
+    return dirs
+
+
+def slab_parts(tris, normal, k):
+    """The mesh cut into k slabs of equal thickness by planes normal to `normal`."""
+    proj = tris.reshape(-1, 3) @ normal
+    cuts = np.linspace(proj.min(), proj.max(), k + 1)[1:-1]
+    parts, rest = [], tris
+    for c in cuts:
+        left, rest = clip_triangles(rest, normal, c)
+        if len(left):
+            parts.append(left)
+    if len(rest):
+        parts.append(rest)
+    return parts
+
+
+def decompose_slabs(tris, max_prims, gain_min=SPLIT_GAIN):
+    """Cut the mesh into k = 1..max_prims slabs of equal thickness normal to a link or principal
+    axis (the direction that gives the least total volume of fast-fitted primitives for that k).
+    A larger k is taken only where it lowers the total by at least `gain_min` per extra primitive
+    against the k taken so far, and k stops growing once the total is within TIGHT_ENOUGH of the
+    hull volume. The slabs' clipped triangles keep their section points, so the convex primitive
+    of each slab covers that slab of the solid, and the union covers the whole solid."""
+    hull_v = hull_of(tris.reshape(-1, 3)).volume
+    dirs = cut_directions(tris.reshape(-1, 3))
+
+    def total(parts, normal):
+        return sum(best_primitive(np.unique(p.reshape(-1, 3), axis=0), full=False,
+                                  axis=normal).volume for p in parts)
+
+    best_parts, best_total, best_k = [tris], best_primitive(tris.reshape(-1, 3), full=False).volume, 1
+    for k in range(2, max_prims + 1):
+        if best_total <= TIGHT_ENOUGH * hull_v:
+            break
+        cand = min(((total(parts, n), i, parts) for i, n in enumerate(dirs)
+                    for parts in [slab_parts(tris, n, k)]), key=lambda c: (c[0], c[1]))
+        if cand[0] <= best_total * (1 - gain_min * (k - best_k)):
+            best_total, best_parts, best_k = cand[0], cand[2], k
+    return best_parts
 
 
 # ----------------------------------------------------------------------------------------------
@@ -686,14 +773,21 @@ def finalize(prim, P, pad):
     return out
 
 
-def derive_link(link, mesh_dir, pad, max_prims):
+def derive_link(link, mesh_dir, pad, max_prims, gain=SPLIT_GAIN):
     tris = link_triangles(link, mesh_dir)
-    n = max_prims if link in MULTI_PRIM_LINKS else 1
-    parts = decompose(tris, n) if n > 1 else [tris]
+    if link in CUT_LINKS:
+        parts = decompose_cuts(tris, min(max_prims, 3))
+    else:
+        parts = decompose_slabs(tris, max_prims, gain) if max_prims > 1 else [tris]
     prims = []
     for part in parts:
         P = np.unique(part.reshape(-1, 3), axis=0)
         prims.append(finalize(best_primitive(P, full=True), P, pad))
+    if len(prims) > 1:  # the parts were chosen with quick fits: keep them only if they still gain
+        P = np.unique(tris.reshape(-1, 3), axis=0)
+        single = finalize(best_primitive(P, full=True), P, pad)
+        if single.volume <= sum(p.volume for p in prims):
+            return [single]
     return prims
 
 
@@ -727,6 +821,46 @@ def link_geometry_xml(link, prims, indent="    "):
                 lines.append(f'{indent}  <material name="{colour}"><color rgba="{COLOURS[colour]}"/></material>')
             lines.append(f"{indent}</{tag}>")
     return "\n".join(lines)
+
+
+def collision_xml(prims, indent="    "):
+    lines = []
+    for p in prims:
+        xyz = " ".join(fmt(v) for v in p.centre)
+        rpy = " ".join(fmt(v) for v in p.rpy)
+        lines += [f"{indent}<collision>", f'{indent}  <origin xyz="{xyz}" rpy="{rpy}"/>',
+                  f"{indent}  <geometry>{geometry_xml(p)}</geometry>", f"{indent}</collision>"]
+    return "\n".join(lines)
+
+
+COVER_COMMENT = re.compile(r"( *)<!-- \d+ primitives? covering (.*?); [\d.]+ x its hull volume[^>]*-->\n")
+
+
+def write_collisions(urdf, derived):
+    """Replace the <collision> elements of each derived link in URDF (and the comment above them,
+    which states the count and the union / hull volume ratio); everything else is kept."""
+    with open(urdf) as f:
+        text = f.read()
+    for link, (prims, ratio) in derived.items():
+        m = re.search(rf'<link name="{re.escape(link)}">.*?</link>', text, re.DOTALL)
+        if m is None:
+            raise ValueError(f"{urdf}: no link {link}")
+        block = m.group(0)
+        c = COVER_COMMENT.search(block)
+        if c is None:
+            raise ValueError(f"{urdf}: link {link} has no coverage comment")
+        n = len(prims)
+        comment = (f"{c.group(1)}<!-- {n} primitive{'s' if n > 1 else ''} covering {c.group(2)}; "
+                   f"{ratio:.3f} x its hull volume (union) -->\n")
+        body = re.sub(r" *<collision>.*?</collision>\n", "", block, flags=re.DOTALL)
+        body = COVER_COMMENT.sub("", body)
+        body = body.replace("  </link>", collision_xml(prims) + "\n  </link>")
+        end = body.rfind("<inertial>")
+        end = body.find("</inertial>", end) + len("</inertial>\n") if end >= 0 else body.find("\n") + 1
+        body = body[:end] + comment + body[end:]
+        text = text.replace(block, body)
+    with open(urdf, "w") as f:
+        f.write(text)
 
 
 def _floats(s, n=3, default=0.0):
@@ -865,15 +999,16 @@ def run_check(urdf, mesh_dir, verbose=True):
         rows.append((link, kinds, hull_v, mesh_v, sum_v, uni_v, uni_v / hull_v, min_margin, n_all, n_out))
         ok &= n_out == 0
     if verbose:
-        head = (f"{'link':22s} {'primitives':15s} {'hull L':>8s} {'mesh L':>8s} {'prims L':>8s} "
+        w = max([15] + [len(r[1]) for r in rows])
+        head = (f"{'link':22s} {'primitives':{w}s} {'hull L':>8s} {'mesh L':>8s} {'prims L':>8s} "
                 f"{'union L':>8s} {'union/hull':>10s} {'min depth mm':>12s} {'points':>7s} {'outside':>7s}")
         print(head)
         print("-" * len(head))
         for r in rows:
-            print(f"{r[0]:22s} {r[1]:15s} {r[2] * 1e3:8.3f} {r[3] * 1e3:8.3f} {r[4] * 1e3:8.3f} "
+            print(f"{r[0]:22s} {r[1]:{w}s} {r[2] * 1e3:8.3f} {r[3] * 1e3:8.3f} {r[4] * 1e3:8.3f} "
                   f"{r[5] * 1e3:8.3f} {r[6]:10.3f} {r[7] * 1e3:12.3f} {r[8]:7d} {r[9]:7d}")
         tot = [sum(r[i] for r in rows) for i in (2, 4, 5)]
-        print(f"{'all links':22s} {'':15s} {tot[0] * 1e3:8.3f} {'':8s} {tot[1] * 1e3:8.3f} "
+        print(f"{'all links':22s} {'':{w}s} {tot[0] * 1e3:8.3f} {'':8s} {tot[1] * 1e3:8.3f} "
               f"{tot[2] * 1e3:8.3f} {tot[2] / tot[0]:10.3f}")
         print("(L = litres; mesh L = volume enclosed by the collision mesh; union by Monte Carlo, "
               "400k samples, where a link has several primitives; min depth = how deep the "
@@ -1014,8 +1149,13 @@ def main(argv=None):
     ap.add_argument("mesh_dir", nargs="?", help="fetch_description/meshes folder")
     ap.add_argument("--emit", action="store_true", help="print the XML of each link")
     ap.add_argument("--pad", type=float, default=1e-3, help="padding in metres (default 0.001)")
-    ap.add_argument("--max-prims", type=int, default=3,
-                    help=f"most primitives for {', '.join(sorted(MULTI_PRIM_LINKS))}")
+    ap.add_argument("--max-prims", type=int, default=8, help="most primitives per link (default 8)")
+    ap.add_argument("--links", help="comma-separated links to derive (default: all)")
+    ap.add_argument("--gain", type=float, default=SPLIT_GAIN,
+                    help=f"least volume gain per extra slab (default {SPLIT_GAIN})")
+    ap.add_argument("--write", metavar="URDF",
+                    help="replace the <collision> elements (and their comment) of the derived links "
+                         "in URDF, keeping everything else")
     ap.add_argument("--check", nargs=2, metavar=("URDF", "MESH_DIR"))
     ap.add_argument("--fk", nargs=2, metavar=("URDF", "FK_REFERENCE_JSON"))
     ap.add_argument("--compare", nargs=2, metavar=("URDF", "REFERENCE_URDF"))
@@ -1031,17 +1171,24 @@ def main(argv=None):
         return 0 if ok else 1
     if not args.mesh_dir:
         ap.error("give MESH_DIR, or one of --check/--fk/--compare")
-    for link in LINK_MESHES:
-        prims = derive_link(link, args.mesh_dir, args.pad, args.max_prims)
+    links = args.links.split(",") if args.links else list(LINK_MESHES)
+    derived = {}
+    for link in links:
+        prims = derive_link(link, args.mesh_dir, args.pad, args.max_prims, args.gain)
         hull_v = hull_of(link_triangles(link, args.mesh_dir).reshape(-1, 3)).volume
         total = sum(p.volume for p in prims)
-        print(f"<!-- {link}: {len(prims)} primitive(s), {total * 1e3:.4f} L "
-              f"(hull {hull_v * 1e3:.4f} L, ratio {total / hull_v:.3f}) -->")
+        union = union_volume(prims, np.random.default_rng(1)) if len(prims) > 1 else total
+        derived[link] = (prims, union / hull_v)
+        print(f"<!-- {link}: {len(prims)} primitive(s), {total * 1e3:.4f} L, union {union * 1e3:.4f} L "
+              f"(hull {hull_v * 1e3:.4f} L, union ratio {union / hull_v:.3f}) -->")
         for p in prims:
             print(f"<!--   {p.note}: {p.describe()} -->")
         if args.emit:
             print(link_geometry_xml(link, prims))
         sys.stdout.flush()
+    if args.write:
+        write_collisions(args.write, derived)
+        print(f"wrote the <collision> elements of {len(derived)} link(s) into {args.write}")
     return 0
 
 

@@ -1,6 +1,8 @@
 # Type stubs of the native module (crates/arcade-py). tests/test_stubs.py keeps them in line.
+from collections.abc import Iterator
 from os import PathLike
-from typing import Any, Optional
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -20,7 +22,7 @@ class Robot:
     @staticmethod
     def fetch() -> Robot: ...
     @staticmethod
-    def from_urdf(path: str | PathLike[str], package_dirs: Optional[list[str]] = None) -> Robot: ...
+    def from_urdf(path: str | PathLike[str], package_dirs: list[str] | None = None) -> Robot: ...
     @staticmethod
     def from_urdf_string(text: str) -> Robot: ...
     @property
@@ -34,7 +36,7 @@ class Robot:
     def joints(self) -> list[dict[str, Any]]: ...
     def group_names(self) -> list[str]: ...
     def group(
-        self, name: str, tip: Optional[str] = None, held: Optional[dict[str, float]] = None
+        self, name: str, tip: str | None = None, held: dict[str, float] | None = None
     ) -> Group: ...
 
 class Group:
@@ -61,15 +63,25 @@ class Group:
     def ik(
         self,
         target: NDArray[np.float64],
-        seed: Optional[NDArray[np.float64]] = None,
+        seed: NDArray[np.float64] | None = None,
         position_tolerance_m: float = 1e-3,
         rotation_tolerance_rad: float = 1e-2,
         max_attempts: int = 40,
         rng_seed: int = 0,
     ) -> tuple[NDArray[np.float64], float, float]: ...
 
+class CollisionChecker:
+    def __init__(
+        self, robot: Robot, group: Group, scene: str | PathLike[str], srdf: str | PathLike[str] | None = None
+    ) -> None: ...
+    @property
+    def dof(self) -> int: ...
+    def is_valid(self, q: NDArray[np.float64]) -> bool: ...
+    def first_contact(self, q: NDArray[np.float64]) -> tuple[str, str] | None: ...
+    def check_path(self, path: NDArray[np.float64], resolution: float = 0.005) -> bool: ...
+
 def dtw_distance(
-    a: NDArray[np.float64], b: NDArray[np.float64], band: Optional[int] = None
+    a: NDArray[np.float64], b: NDArray[np.float64], band: int | None = None
 ) -> float: ...
 def dtw_validate(
     accepted: list[NDArray[np.float64]],
@@ -79,3 +91,106 @@ def dtw_validate(
     first_index: int = 0,
     early_abandon: bool = True,
 ) -> dict[str, Any]: ...
+
+class Demonstration:
+    def __init__(
+        self,
+        meta: dict[str, Any],
+        joint_names: list[str],
+        times_s: NDArray[np.float64],
+        joints: NDArray[np.float64],
+        ee_poses: NDArray[np.float64],
+        gripper_closed: NDArray[np.bool_],
+        finger_opening_m: NDArray[np.float64] | None = None,
+    ) -> None: ...
+    @property
+    def meta(self) -> dict[str, Any]: ...
+    @property
+    def joint_names(self) -> list[str]: ...
+    @property
+    def times_s(self) -> NDArray[np.float64]: ...
+    @property
+    def joints(self) -> NDArray[np.float64]: ...
+    @property
+    def ee_poses(self) -> NDArray[np.float64]: ...
+    @property
+    def gripper_closed(self) -> NDArray[np.bool_]: ...
+    @property
+    def finger_opening_m(self) -> NDArray[np.float64] | None: ...
+    def state_action(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]: ...
+    def __len__(self) -> int: ...
+
+class DatasetReader:
+    def __init__(self, path: str | PathLike[str]) -> None: ...
+    @property
+    def meta(self) -> dict[str, Any]: ...
+    @property
+    def urdf(self) -> str | None: ...
+    @property
+    def episode_count(self) -> int: ...
+    @property
+    def path(self) -> Path: ...
+    def __iter__(self) -> Iterator[Demonstration]: ...
+    def __next__(self) -> Demonstration: ...
+    def __len__(self) -> int: ...
+
+class DatasetWriter:
+    def __init__(
+        self,
+        path: str | PathLike[str],
+        meta: dict[str, Any],
+        urdf: str | None = None,
+        base_frame: str | None = None,
+    ) -> None: ...
+    def write_episode(self, demo: Demonstration) -> None: ...
+    @property
+    def episode_count(self) -> int: ...
+    @property
+    def base_frame(self) -> str: ...
+    def finish(self) -> None: ...
+    def abort(self) -> None: ...
+
+def read_dataset(path: str | PathLike[str]) -> dict[str, Any]: ...
+def write_dataset(
+    path: str | PathLike[str],
+    meta: dict[str, Any],
+    episodes: list[Demonstration],
+    urdf: str | None = None,
+) -> None: ...
+def load_arrays(path: str | PathLike[str]) -> dict[str, Any]: ...
+def episodes_to_arrays(episodes: list[Demonstration]) -> dict[str, Any]: ...
+def detect_key_poses(
+    positions: NDArray[np.float64],
+    gripper_closed: NDArray[np.bool_],
+    half_window: int | None = None,
+    sharp_turn_angle_rad: float | None = None,
+    dense_region_m: float | None = None,
+    min_arm_m: float | None = None,
+) -> list[dict[str, Any]]: ...
+def sample_waypoints(
+    length: int, key_poses: list[int], min_gap: int, max_gap: int, seed: int = 0
+) -> NDArray[np.int64]: ...
+def generate_json(
+    demo: str | PathLike[str],
+    output: str | PathLike[str],
+    count: int = 15,
+    seed: int = 0,
+    first_index: int = 0,
+    scene: str | None = None,
+    min_gap: int = 10,
+    max_gap: int = 30,
+) -> str: ...
+def scale_json(
+    output: str | PathLike[str],
+    beta: float = 0.95,
+    demo: str | PathLike[str] | None = None,
+    accepted: str | PathLike[str] | None = None,
+    target: int = 100,
+    max_candidates: int = 20000,
+    seed: int = 0,
+    task: str = "pick_and_place",
+    source: str = "ar",
+    review_count: int = 12,
+    scene: str | None = None,
+    resume: bool = False,
+) -> str: ...

@@ -2,7 +2,14 @@
 //! flags, call one library function per subcommand, print, map errors to exit
 //! codes (2 for bad input or a failed request, 1 for an internal failure).
 
+mod common;
+mod demo_cmd;
+mod generate_cmd;
+mod import_cmd;
+mod inspect_cmd;
+mod keyposes_cmd;
 mod robot_cmd;
+mod scale_cmd;
 
 use std::process::ExitCode;
 
@@ -23,6 +30,18 @@ struct Cli {
 enum Command {
     /// Print a robot's groups, joints and limits, and FK / IK for a configuration, as JSON.
     Robot(robot_cmd::RobotArgs),
+    /// Record the built-in demonstration of a task (simulated AR hand tracking or kinesthetic bag).
+    Demo(demo_cmd::DemoArgs),
+    /// Import a ROS 2 bag of /joint_states or a hand-tracking recording as a demonstration.
+    Import(import_cmd::ImportArgs),
+    /// Generate candidate demonstrations from one demonstration (waypoints, IK, RRT-Connect).
+    Generate(generate_cmd::GenerateArgs),
+    /// The key poses of a demonstration (Algorithm 1) and why each was chosen.
+    Keyposes(keyposes_cmd::KeyPosesArgs),
+    /// Generate candidates and validate them with DTW (Algorithm 2) until --target are kept.
+    Scale(scale_cmd::ScaleArgs),
+    /// Episodes, lengths, joints and sources of a dataset file.
+    Inspect(inspect_cmd::InspectArgs),
 }
 
 fn init_logging(verbose: u8) {
@@ -44,6 +63,12 @@ fn main() -> ExitCode {
     init_logging(cli.verbose);
     let result = match cli.command {
         Command::Robot(args) => robot_cmd::run(&args),
+        Command::Demo(args) => demo_cmd::run(&args),
+        Command::Import(args) => import_cmd::run(&args),
+        Command::Generate(args) => generate_cmd::run(&args),
+        Command::Keyposes(args) => keyposes_cmd::run(&args),
+        Command::Scale(args) => scale_cmd::run(&args),
+        Command::Inspect(args) => inspect_cmd::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -11,10 +11,13 @@
   * Inertials (mass, centre of mass, inertia) as published, except the two gripper fingers: the published
     finger inertia is singular (ixx 0.002, iyy 0, izz 0), which physics engines reject, so this file uses
     the inertia of a solid cuboid of the finger's size and published mass.
-  * Collision: boxes, cylinders and spheres only, no meshes. Each link's primitives contain every point
-    of that link's Fetch collision mesh with at least 1 mm to spare (rounded outwards to 0.1 mm);
-    the check mode of scripts/derive_fetch_collision.py verifies this against the meshes. Visuals
-    use the same primitives. Camera frames have neither geometry nor mass.
+  * Collision: boxes, cylinders and spheres only, no meshes. Each link's collision is one or several
+    primitives (the mesh cut by planes into parts, one primitive per part); their union contains
+    every point of that link's Fetch collision mesh with at least 1 mm to spare (rounded outwards to
+    0.1 mm); the check mode of scripts/derive_fetch_collision.py verifies this against the meshes.
+    The comment above each link's collision gives the count and the union / convex-hull volume ratio.
+    Visuals are one primitive per link (the single-primitive cover of the same mesh, coarser than the
+    collision geometry). Camera frames have neither geometry nor mass.
 -->
 <robot name="fetch">
 
@@ -51,7 +54,7 @@
       <mass value="4.3542"/>
       <inertia ixx="0.0045" ixy="0" ixz="0" iyy="0.005" iyz="0" izz="0.0045"/>
     </inertial>
-    <!-- 1 primitive covering r_wheel_link_collision.STL and r_wheel_link.STL; 1.313 x its hull volume -->
+    <!-- 1 primitive covering r_wheel_link_collision.STL and r_wheel_link.STL; 1.313 x its hull volume (union) -->
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><sphere radius="0.0614"/></geometry>
@@ -76,7 +79,7 @@
       <mass value="4.3542"/>
       <inertia ixx="0.0045" ixy="0" ixz="0" iyy="0.005" iyz="0" izz="0.0045"/>
     </inertial>
-    <!-- 1 primitive covering l_wheel_link_collision.STL and l_wheel_link.STL; 1.313 x its hull volume -->
+    <!-- 1 primitive covering l_wheel_link_collision.STL and l_wheel_link.STL; 1.313 x its hull volume (union) -->
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><sphere radius="0.0614"/></geometry>
@@ -99,7 +102,7 @@
       <mass value="0.00196130439134723"/>
       <inertia ixx="3.02810026604417e-07" ixy="-1.5862023118056e-08" ixz="3.16561396557437e-08" iyy="2.93322917127605e-07" iyz="-4.28833522751273e-08" izz="2.28513272627183e-07"/>
     </inertial>
-    <!-- 1 primitive covering estop_link.STL; 1.516 x its hull volume -->
+    <!-- 1 primitive covering estop_link.STL; 1.516 x its hull volume (union) -->
     <visual>
       <origin xyz="0.0033 -0.0051 0.0106" rpy="0 0.5289 -0.9713"/>
       <geometry><cylinder radius="0.0171" length="0.0454"/></geometry>
@@ -122,15 +125,19 @@
       <mass value="0.00833634573995571"/>
       <inertia ixx="1.01866461240801e-06" ixy="-5.88447626567756e-08" ixz="7.83857244757914e-08" iyy="5.10039589974707e-07" iyz="-7.12664289617235e-09" izz="1.28270671527309e-06"/>
     </inertial>
-    <!-- 1 primitive covering laser_link.STL; 2.646 x its hull volume -->
+    <!-- 2 primitives covering laser_link.STL; 0.933 x its hull volume (union) -->
     <visual>
       <origin xyz="-0.0089 0 0.0507" rpy="0 0.1605 0"/>
       <geometry><box size="0.0802 0.0398 0.0216"/></geometry>
       <material name="arcade_dark"><color rgba="0.30 0.31 0.33 1"/></material>
     </visual>
     <collision>
-      <origin xyz="-0.0089 0 0.0507" rpy="0 0.1605 0"/>
-      <geometry><box size="0.0802 0.0398 0.0216"/></geometry>
+      <origin xyz="-0.0316 0 0.0535" rpy="0 0 0"/>
+      <geometry><box size="0.0334 0.0398 0.0184"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.028 0.012 0.0357" rpy="0 0 0.1607"/>
+      <geometry><box size="0.0022 0.0026 0.0038"/></geometry>
     </collision>
   </link>
 
@@ -147,7 +154,7 @@
       <mass value="13.2775"/>
       <inertia ixx="0.3861" ixy="0.0015" ixz="-0.0102" iyy="0.3388" iyz="0.0117" izz="0.1018"/>
     </inertial>
-    <!-- 1 primitive covering torso_fixed_link.STL; 1.102 x its hull volume -->
+    <!-- 1 primitive covering torso_fixed_link.STL; 1.102 x its hull volume (union) -->
     <visual>
       <origin xyz="-0.1002 0 0.2124" rpy="0 0 0"/>
       <geometry><box size="0.1384 0.3128 0.464"/></geometry>
@@ -216,7 +223,7 @@
       <mass value="0.169374038216602"/>
       <inertia ixx="0.00331159128762117" ixy="-8.9230964321455e-18" ixz="-5.38622201018293e-08" iyy="0.00174447292786627" iyz="-8.06964979976371e-17" izz="0.00169417568121457"/>
     </inertial>
-    <!-- 1 primitive covering bellows_link_collision.STL and bellows_link.STL; 1.101 x its hull volume -->
+    <!-- 1 primitive covering bellows_link_collision.STL and bellows_link.STL; 1.101 x its hull volume (union) -->
     <visual>
       <origin xyz="0.005 0 -0.1349" rpy="0 0 0"/>
       <geometry><box size="0.0786 0.3008 0.329"/></geometry>
@@ -239,7 +246,7 @@
       <mass value="0.169374038216602"/>
       <inertia ixx="0.00331159128762117" ixy="-8.9230964321455e-18" ixz="-5.38622201018293e-08" iyy="0.00174447292786627" iyz="-8.06964979976371e-17" izz="0.00169417568121457"/>
     </inertial>
-    <!-- 1 primitive covering bellows_link_collision.STL and bellows_link.STL; 1.101 x its hull volume -->
+    <!-- 1 primitive covering bellows_link_collision.STL and bellows_link.STL; 1.101 x its hull volume (union) -->
     <visual>
       <origin xyz="0.005 0 -0.1349" rpy="0 0 0"/>
       <geometry><box size="0.0786 0.3008 0.329"/></geometry>
@@ -266,15 +273,27 @@
       <mass value="2.2556"/>
       <inertia ixx="0.0129" ixy="0.0002" ixz="0.0007" iyy="0.0095" iyz="0" izz="0.0184"/>
     </inertial>
-    <!-- 1 primitive covering head_pan_link_collision.STL; 1.387 x its hull volume -->
+    <!-- 4 primitives covering head_pan_link_collision.STL; 1.259 x its hull volume (union) -->
     <visual>
       <origin xyz="0.0363 0 0.055" rpy="0 0 0"/>
       <geometry><box size="0.3244 0.2882 0.1182"/></geometry>
       <material name="arcade_dark"><color rgba="0.30 0.31 0.33 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.0363 0 0.055" rpy="0 0 0"/>
-      <geometry><box size="0.3244 0.2882 0.1182"/></geometry>
+      <origin xyz="-0.0846 0 0.0422" rpy="0 0 0"/>
+      <geometry><box size="0.0828 0.2472 0.0926"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="-0.004 0 0.0545" rpy="0 0 0"/>
+      <geometry><box size="0.0828 0.2882 0.1172"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.0766 0 0.055" rpy="0 0 0"/>
+      <geometry><box size="0.0828 0.2882 0.1182"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.1572 0 0.0568" rpy="0 0 0"/>
+      <geometry><box size="0.0826 0.2882 0.1144"/></geometry>
     </collision>
   </link>
 
@@ -291,7 +310,7 @@
       <mass value="0.9087"/>
       <inertia ixx="0.0061" ixy="0" ixz="0.0002" iyy="0.0014" iyz="-0.0001" izz="0.0061"/>
     </inertial>
-    <!-- 1 primitive covering head_tilt_link_collision.STL; 1.263 x its hull volume -->
+    <!-- 1 primitive covering head_tilt_link_collision.STL; 1.263 x its hull volume (union) -->
     <visual>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><box size="0.112 0.212 0.1122"/></geometry>
@@ -354,15 +373,31 @@
       <mass value="2.5587"/>
       <inertia ixx="0.0043" ixy="-0.0001" ixz="0.001" iyy="0.0087" iyz="-0.0001" izz="0.0087"/>
     </inertial>
-    <!-- 1 primitive covering shoulder_pan_link_collision.STL; 1.686 x its hull volume -->
+    <!-- 5 primitives covering shoulder_pan_link_collision.STL; 1.470 x its hull volume (union) -->
     <visual>
       <origin xyz="0.0522 -0.0163 0.0377" rpy="0 -0.4864 -0.3021"/>
       <geometry><box size="0.271 0.1062 0.151"/></geometry>
       <material name="arcade_light"><color rgba="0.88 0.88 0.86 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.0522 -0.0163 0.0377" rpy="0 -0.4864 -0.3021"/>
-      <geometry><box size="0.271 0.1062 0.151"/></geometry>
+      <origin xyz="-0.0291 -0.0004 0.019" rpy="0 0 0"/>
+      <geometry><box size="0.048 0.1062 0.1362"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.0168 -0.0074 0.0337" rpy="0 0 0"/>
+      <geometry><box size="0.048 0.121 0.1656"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.0627 -0.0162 0.0362" rpy="0 0 0"/>
+      <geometry><box size="0.048 0.1188 0.1706"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.1086 -0.0234 0.0461" rpy="0 0 0"/>
+      <geometry><box size="0.048 0.1044 0.1508"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.1545 -0.0306 0.0586" rpy="0 0 0"/>
+      <geometry><box size="0.048 0.09 0.1224"/></geometry>
     </collision>
   </link>
 
@@ -380,15 +415,23 @@
       <mass value="2.6615"/>
       <inertia ixx="0.0028" ixy="-0.0021" ixz="0" iyy="0.0111" iyz="0" izz="0.0112"/>
     </inertial>
-    <!-- 1 primitive covering shoulder_lift_link_collision.STL; 1.576 x its hull volume -->
+    <!-- 3 primitives covering shoulder_lift_link_collision.STL; 1.389 x its hull volume (union) -->
     <visual>
       <origin xyz="0.0573 0.0136 0" rpy="0 0 -0.1567"/>
       <geometry><box size="0.2478 0.113 0.1214"/></geometry>
       <material name="arcade_blue"><color rgba="0.15 0.45 0.75 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.0573 0.0136 0" rpy="0 0 -0.1567"/>
-      <geometry><box size="0.2478 0.113 0.1214"/></geometry>
+      <origin xyz="-0.0213 0.0236 0" rpy="0 0 0"/>
+      <geometry><box size="0.0794 0.096 0.1214"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.056 0.0124 0" rpy="0 0 0"/>
+      <geometry><box size="0.0794 0.1184 0.1204"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.1333 0.0097 0" rpy="0 1.5707963268 0"/>
+      <geometry><cylinder radius="0.0628" length="0.0796"/></geometry>
     </collision>
   </link>
 
@@ -406,15 +449,23 @@
       <mass value="2.3311"/>
       <inertia ixx="0.0019" ixy="-0.0001" ixz="0" iyy="0.0045" iyz="0" izz="0.0047"/>
     </inertial>
-    <!-- 1 primitive covering upperarm_roll_link_collision.STL; 1.476 x its hull volume -->
+    <!-- 3 primitives covering upperarm_roll_link_collision.STL; 1.353 x its hull volume (union) -->
     <visual>
       <origin xyz="0.0672 -0.0123 0" rpy="0 0 -0.1346"/>
       <geometry><box size="0.2478 0.1118 0.1062"/></geometry>
       <material name="arcade_light"><color rgba="0.88 0.88 0.86 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.0672 -0.0123 0" rpy="0 0 -0.1346"/>
-      <geometry><box size="0.2478 0.1118 0.1062"/></geometry>
+      <origin xyz="-0.0092 -0.0079 0" rpy="0 1.5707963268 0"/>
+      <geometry><cylinder radius="0.061" length="0.0798"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.0685 -0.0129 0" rpy="0 0 0"/>
+      <geometry><box size="0.0798 0.1174 0.1062"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.1462 -0.0234 0" rpy="0 0 0"/>
+      <geometry><box size="0.0798 0.0964 0.1062"/></geometry>
     </collision>
   </link>
 
@@ -432,15 +483,23 @@
       <mass value="2.1299"/>
       <inertia ixx="0.0024" ixy="-0.0016" ixz="0" iyy="0.0082" iyz="0" izz="0.0084"/>
     </inertial>
-    <!-- 1 primitive covering elbow_flex_link_collision.STL; 1.501 x its hull volume -->
+    <!-- 3 primitives covering elbow_flex_link_collision.STL; 1.375 x its hull volume (union) -->
     <visual>
       <origin xyz="0.06 0.0192 0" rpy="0 1.5707963268 -0.2066"/>
       <geometry><cylinder radius="0.061" length="0.2374"/></geometry>
       <material name="arcade_blue"><color rgba="0.15 0.45 0.75 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.06 0.0192 0" rpy="0 1.5707963268 -0.2066"/>
-      <geometry><cylinder radius="0.061" length="0.2374"/></geometry>
+      <origin xyz="-0.0157 0.0239 0" rpy="0 0 0"/>
+      <geometry><box size="0.0748 0.0954 0.106"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.057 0.0117 0" rpy="0 0 0"/>
+      <geometry><box size="0.0748 0.1198 0.106"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.1297 0.0079 0" rpy="0 1.5707963268 0"/>
+      <geometry><cylinder radius="0.061" length="0.0748"/></geometry>
     </collision>
   </link>
 
@@ -458,15 +517,35 @@
       <mass value="1.6563"/>
       <inertia ixx="0.0016" ixy="-0.0003" ixz="0" iyy="0.003" iyz="0" izz="0.0035"/>
     </inertial>
-    <!-- 1 primitive covering forearm_roll_link_collision.STL; 1.581 x its hull volume -->
+    <!-- 6 primitives covering forearm_roll_link_collision.STL; 1.433 x its hull volume (union) -->
     <visual>
       <origin xyz="0.0618 -0.0343 0" rpy="0 1.5707963268 -0.4266"/>
       <geometry><cylinder radius="0.0563" length="0.2444"/></geometry>
       <material name="arcade_light"><color rgba="0.88 0.88 0.86 1"/></material>
     </visual>
     <collision>
-      <origin xyz="0.0618 -0.0343 0" rpy="0 1.5707963268 -0.4266"/>
-      <geometry><cylinder radius="0.0563" length="0.2444"/></geometry>
+      <origin xyz="-0.0146 -0.0072 0" rpy="0 1.5707963268 0"/>
+      <geometry><cylinder radius="0.0603" length="0.037"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.0201 -0.0118 0" rpy="0 0 0"/>
+      <geometry><box size="0.0368 0.1294 0.1062"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.0549 -0.0293 0" rpy="0 1.5707963268 0"/>
+      <geometry><cylinder radius="0.063" length="0.037"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.0896 -0.0381 0" rpy="0 0 0"/>
+      <geometry><box size="0.0368 0.1 0.1062"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.1244 -0.0489 0" rpy="0 0 0"/>
+      <geometry><box size="0.037 0.0784 0.1062"/></geometry>
+    </collision>
+    <collision>
+      <origin xyz="0.1591 -0.0597 0" rpy="0 0 0"/>
+      <geometry><box size="0.0368 0.0568 0.1"/></geometry>
     </collision>
   </link>
 
@@ -484,7 +563,7 @@
       <mass value="1.725"/>
       <inertia ixx="0.0018" ixy="-0.0001" ixz="0" iyy="0.0042" iyz="0" izz="0.0042"/>
     </inertial>
-    <!-- 1 primitive covering wrist_flex_link_collision.STL; 1.252 x its hull volume -->
+    <!-- 1 primitive covering wrist_flex_link_collision.STL; 1.252 x its hull volume (union) -->
     <visual>
       <origin xyz="0.0322 0.0065 0" rpy="0 0 0"/>
       <geometry><box size="0.1706 0.1232 0.1062"/></geometry>
@@ -510,7 +589,7 @@
       <mass value="0.1354"/>
       <inertia ixx="0.0001" ixy="0" ixz="0" iyy="0.0001" iyz="0" izz="0.0001"/>
     </inertial>
-    <!-- 1 primitive covering wrist_roll_link_collision.STL; 1.228 x its hull volume -->
+    <!-- 1 primitive covering wrist_roll_link_collision.STL; 1.228 x its hull volume (union) -->
     <visual>
       <origin xyz="-0.0017 0 0" rpy="0 1.5707963268 0"/>
       <geometry><cylinder radius="0.0531" length="0.0448"/></geometry>
@@ -563,7 +642,7 @@
       <mass value="0.0798"/>
       <inertia ixx="5.96e-06" ixy="0" ixz="0" iyy="2.854e-05" iyz="0" izz="2.53e-05"/>
     </inertial>
-    <!-- 1 primitive covering r_gripper_finger_link.STL placed at y=+0.101425; 1.297 x its hull volume -->
+    <!-- 1 primitive covering r_gripper_finger_link.STL placed at y=+0.101425; 1.297 x its hull volume (union) -->
     <visual>
       <origin xyz="0.001 -0.0086 0" rpy="0 0 0"/>
       <geometry><box size="0.062 0.0164 0.0284"/></geometry>
@@ -591,7 +670,7 @@
       <mass value="0.0798"/>
       <inertia ixx="5.96e-06" ixy="0" ixz="0" iyy="2.854e-05" iyz="0" izz="2.53e-05"/>
     </inertial>
-    <!-- 1 primitive covering l_gripper_finger_link.STL placed at y=-0.101425; 1.297 x its hull volume -->
+    <!-- 1 primitive covering l_gripper_finger_link.STL placed at y=-0.101425; 1.297 x its hull volume (union) -->
     <visual>
       <origin xyz="0.001 0.0086 0" rpy="0 0 0"/>
       <geometry><box size="0.062 0.0164 0.0284"/></geometry>

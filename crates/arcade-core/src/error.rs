@@ -183,6 +183,15 @@ pub enum Error {
         /// What is wrong, with the byte offset.
         reason: String,
     },
+    /// A scene file (ARCADE scene or MoveIt PlanningScene YAML) or a mesh file it
+    /// names is malformed or holds an invalid value.
+    #[error("invalid scene: {reason}, in {origin}")]
+    Scene {
+        /// What is wrong, on one line, with the field (`objects[2].shape.size`) where known.
+        reason: String,
+        /// The file (or description) the scene or mesh came from.
+        origin: String,
+    },
 }
 
 /// `Result` with this crate's [`Error`].

@@ -24,9 +24,15 @@
 //! - A grasp is a step where the gripper state changes from open to closed,
 //!   a release one where it changes from closed to open.
 //!
-//! Consecutive corner steps (a run of adjacent indices) are one corner: the
-//! detector keeps the step of the run with the smallest density (where the
+//! Corner steps closer than `w` steps to each other form one corner (one
+//! slow-down; tracking noise would otherwise split it into several): the
+//! detector keeps the step of the group with the smallest density (where the
 //! hand was slowest). Results are sorted; each carries why it was chosen.
+//!
+//! The defaults (w = 15 steps, 0.5 s at 30 Hz; turns sharper than 135
+//! degrees; dense below 2 cm; arms of at least 5 mm) find one corner at each
+//! pause of the built-in demonstrations, AR (2 mm tracking noise) and
+//! kinesthetic alike.
 
 use serde::Serialize;
 
@@ -52,8 +58,8 @@ impl Default for KeyPoseParams {
     /// dense below 2 cm.
     fn default() -> Self {
         Self {
-            half_window: 10,
-            sharp_turn_angle_rad: 110f64.to_radians(),
+            half_window: 15,
+            sharp_turn_angle_rad: 135f64.to_radians(),
             dense_region_m: 0.02,
             min_arm_m: 0.005,
         }
@@ -168,7 +174,9 @@ pub fn detect_key_poses_raw(
             .filter(|&(_, _, density)| density < params.dense_region_m);
         let Some(c) = corner else { continue };
         run = match run {
-            Some((best, last)) if last + 1 == i => Some((if c.2 < best.2 { c } else { best }, i)),
+            Some((best, last)) if i - last < w.max(1) => {
+                Some((if c.2 < best.2 { c } else { best }, i))
+            }
             Some((best, _)) => {
                 out.push(corner_pose(best));
                 Some((c, i))
@@ -181,6 +189,15 @@ pub fn detect_key_poses_raw(
     }
     out.sort_by_key(|k| k.index);
     Ok(out)
+}
+
+/// The distinct step indices of `keys`, sorted (a grasp can also be a
+/// corner: one step, two reasons).
+pub fn unique_indices(keys: &[KeyPose]) -> Vec<usize> {
+    let mut v: Vec<usize> = keys.iter().map(|k| k.index).collect();
+    v.sort_unstable();
+    v.dedup();
+    v
 }
 
 /// Runs the detector on a demonstration.
@@ -279,6 +296,31 @@ mod tests {
             detect_key_poses_raw(&p, &g, &params)
                 .unwrap_or_default()
                 .is_empty()
+        );
+    }
+
+    #[test]
+    fn tracking_noise_does_not_split_one_paused_corner() {
+        // The L corner with a pause, plus a deterministic +-3 mm jitter on every
+        // step: still one corner, inside the pause.
+        let (mut p, corner) = l_path(10);
+        for (k, q) in p.iter_mut().enumerate() {
+            let j = ((k * 7919) % 13) as f64 / 12.0 - 0.5; // in [-0.5, 0.5]
+            let h = ((k * 104_729) % 11) as f64 / 10.0 - 0.5;
+            q[0] += 0.006 * j;
+            q[1] += 0.006 * h;
+        }
+        let g = vec![false; p.len()];
+        let params = KeyPoseParams {
+            half_window: 8,
+            ..KeyPoseParams::default()
+        };
+        let k = detect_key_poses_raw(&p, &g, &params).unwrap_or_default();
+        assert_eq!(k.len(), 1, "{k:?}");
+        let slack = params.half_window;
+        assert!(
+            k[0].index + slack >= corner.start && k[0].index < corner.end + slack,
+            "{k:?} not near {corner:?}"
         );
     }
 

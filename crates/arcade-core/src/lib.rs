@@ -16,6 +16,7 @@
 //! assert!((tip.trans.x - 1.12810).abs() < 1e-4);
 //! ```
 
+pub mod builtin;
 pub mod chain;
 pub mod demo;
 pub mod error;
@@ -23,6 +24,8 @@ pub mod fetch;
 pub mod group;
 pub mod ik;
 pub mod key_poses;
+pub mod kinesthetic;
+pub mod learning;
 pub mod mcap_io;
 pub mod package;
 pub mod retarget;

@@ -122,8 +122,13 @@ impl Default for RetargetOptions {
         Self {
             calibration: Calibration::default(),
             initial_q: None,
+            // The seed (the previous frame's solution), then restarts near it:
+            // a full-pose solution close to the previous one keeps the arm
+            // continuous where a plain solve from the seed would stall.
             ik: IkOptions {
-                max_attempts: 1,
+                max_attempts: 6,
+                near_seed_attempts: 5,
+                near_seed_radius: 0.15,
                 ..IkOptions::default()
             },
             max_joint_step_rad: 0.35,

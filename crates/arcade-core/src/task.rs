@@ -19,6 +19,7 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::retarget::{HandFrame, palm_at};
+use crate::scene::{Scene, SceneShape};
 
 /// Torso height the tasks use (m).
 pub const TORSO_HEIGHT_M: f64 = 0.15;
@@ -111,6 +112,50 @@ pub enum ObjectShape {
     },
 }
 
+impl From<&SceneObject> for crate::scene::SceneObject {
+    fn from(o: &SceneObject) -> Self {
+        let shape = match o.shape {
+            ObjectShape::Box { size } => SceneShape::Box { size },
+            ObjectShape::Cylinder { radius, length } => SceneShape::Cylinder { radius, length },
+            ObjectShape::Sphere { radius } => SceneShape::Sphere { radius },
+        };
+        Self {
+            name: o.name.clone(),
+            shape,
+            position: o.position,
+            orientation_wxyz: o.orientation_wxyz,
+            task_object: o.task_object,
+        }
+    }
+}
+
+impl TryFrom<&crate::scene::SceneObject> for SceneObject {
+    type Error = Error;
+
+    /// Primitives convert; a mesh is an error naming the object (task objects
+    /// and obstacles of the scripted tasks are primitives).
+    fn try_from(o: &crate::scene::SceneObject) -> Result<Self> {
+        let shape = match o.shape {
+            SceneShape::Box { size } => ObjectShape::Box { size },
+            SceneShape::Cylinder { radius, length } => ObjectShape::Cylinder { radius, length },
+            SceneShape::Sphere { radius } => ObjectShape::Sphere { radius },
+            SceneShape::Mesh { .. } => {
+                return Err(Error::InvalidArgument {
+                    what: format!("task object '{}'", o.name),
+                    reason: "tasks take boxes, cylinders and spheres, not meshes".into(),
+                });
+            }
+        };
+        Ok(Self {
+            name: o.name.clone(),
+            shape,
+            position: o.position,
+            orientation_wxyz: o.orientation_wxyz,
+            task_object: o.task_object,
+        })
+    }
+}
+
 /// A task: its scene and goals.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Task {
@@ -135,39 +180,13 @@ struct KeyFrame {
     duration_s: f64,
 }
 
+/// Height of gripper_link above the table when pushing (m).
+const PUSH_HEIGHT_M: f64 = 0.045;
+/// Height of gripper_link above the table when grasping the cube (m).
+const GRASP_HEIGHT_M: f64 = 0.045;
+
+/// Side length of the cube of Push and Pick-And-Place (m).
 const CUBE: f64 = 0.05;
-
-fn table() -> SceneObject {
-    SceneObject {
-        name: "table".into(),
-        shape: ObjectShape::Box {
-            size: [0.6, 1.2, TABLE_TOP_Z_M],
-        },
-        position: [0.85, 0.0, TABLE_TOP_Z_M / 2.0],
-        orientation_wxyz: [1.0, 0.0, 0.0, 0.0],
-        task_object: false,
-    }
-}
-
-fn boxed(name: &str, pos: [f64; 3], size: [f64; 3], task_object: bool) -> SceneObject {
-    SceneObject {
-        name: name.into(),
-        shape: ObjectShape::Box { size },
-        position: pos,
-        orientation_wxyz: [1.0, 0.0, 0.0, 0.0],
-        task_object,
-    }
-}
-
-fn cylinder(name: &str, pos: [f64; 3], radius: f64, length: f64, task_object: bool) -> SceneObject {
-    SceneObject {
-        name: name.into(),
-        shape: ObjectShape::Cylinder { radius, length },
-        position: pos,
-        orientation_wxyz: [1.0, 0.0, 0.0, 0.0],
-        task_object,
-    }
-}
 
 /// The gripper pointing forward (x ahead, fingers along y).
 fn forward() -> UnitQuaternion<f64> {
@@ -180,49 +199,83 @@ fn down() -> UnitQuaternion<f64> {
 }
 
 impl Task {
-    /// The embedded task.
+    /// The embedded task: its scene is the embedded scene file of the same
+    /// name (`assets/scenes/<name>.yaml`, [`Scene::embedded`]).
     pub fn new(kind: TaskKind) -> Self {
-        let z = TABLE_TOP_Z_M;
-        let start_q = vec![0.0, -0.6, 0.0, 1.6, 0.0, 0.6, 0.0];
-        let (objects, goals) = match kind {
-            TaskKind::Reach => (
-                vec![table()],
-                vec![
-                    [0.75, 0.25, z + 0.15],
-                    [0.85, -0.05, z + 0.25],
-                    [0.70, -0.30, z + 0.12],
-                ],
-            ),
-            TaskKind::Push => (
-                vec![
-                    table(),
-                    boxed("cube", [0.80, 0.15, z + CUBE / 2.0], [CUBE; 3], true),
-                ],
-                vec![[0.80, -0.10, z + CUBE / 2.0]],
-            ),
-            TaskKind::PickAndPlace => (
-                vec![
-                    table(),
-                    boxed("cube", [0.68, 0.18, z + CUBE / 2.0], [CUBE; 3], true),
-                ],
-                vec![[0.68, -0.18, z + CUBE / 2.0]],
-            ),
-            TaskKind::Pouring => (
-                vec![
-                    table(),
-                    cylinder("bottle", [0.80, 0.25, z + 0.09], 0.03, 0.18, true),
-                    cylinder("cup", [0.82, -0.15, z + 0.045], 0.045, 0.09, false),
-                ],
-                vec![[0.82, -0.15, z + 0.045]],
-            ),
-        };
+        // The scene files are compiled in and every one of them is parsed and
+        // checked by this module's tests, so this cannot fail at run time.
+        #[allow(clippy::expect_used)]
+        let scene = Scene::embedded(kind.name()).expect("embedded task scenes parse (tested)");
+        #[allow(clippy::expect_used)]
+        let objects = scene
+            .objects
+            .iter()
+            .map(SceneObject::try_from)
+            .collect::<Result<Vec<_>>>()
+            .expect("embedded task scenes hold primitives only (tested)");
         Self {
             kind,
             objects,
-            goals,
+            goals: scene.goals,
             torso_height_m: TORSO_HEIGHT_M,
-            start_q,
+            // IK seed of the first frame: the gripper down in front of the
+            // robot, or (Pouring) forward at the bottle's height.
+            start_q: match kind {
+                TaskKind::Pouring => vec![0.0, -0.6, 0.0, 1.6, 0.0, 0.6, 0.0],
+                _ => vec![0.0, -1.0, 0.0, 1.1, 0.0, 1.5, 0.0],
+            },
         }
+    }
+
+    /// The task with another scene, for example one a user wrote. The scene
+    /// must give what the task's scripted demonstration uses: three goals for
+    /// Reach; a task object and a goal for the others (the first task object
+    /// is the one pushed, picked or poured); its objects must be primitives.
+    pub fn with_scene(kind: TaskKind, scene: &Scene) -> Result<Self> {
+        let mut task = Self::new(kind);
+        let goals_needed = if kind == TaskKind::Reach { 3 } else { 1 };
+        if scene.goals.len() < goals_needed {
+            return Err(Error::InvalidArgument {
+                what: format!("scene '{}' for task {}", scene.name, kind.name()),
+                reason: format!(
+                    "needs {goals_needed} goal(s), the scene has {}",
+                    scene.goals.len()
+                ),
+            });
+        }
+        if kind != TaskKind::Reach && scene.task_objects().next().is_none() {
+            return Err(Error::InvalidArgument {
+                what: format!("scene '{}' for task {}", scene.name, kind.name()),
+                reason: "needs an object marked task_object".into(),
+            });
+        }
+        scene.validate(&format!("scene '{}'", scene.name))?;
+        task.objects = scene
+            .objects
+            .iter()
+            .map(SceneObject::try_from)
+            .collect::<Result<Vec<_>>>()?;
+        task.goals = scene.goals.clone();
+        Ok(task)
+    }
+
+    /// The task's scene (objects and goals), as the planner and simulator see it.
+    pub fn scene(&self) -> Scene {
+        Scene {
+            name: self.kind.name().to_owned(),
+            frame: "base_link".to_owned(),
+            objects: self.objects.iter().map(Into::into).collect(),
+            goals: self.goals.clone(),
+            ..Scene::default()
+        }
+    }
+
+    /// Position of the object the task moves (the first task object).
+    fn task_object_position(&self) -> [f64; 3] {
+        self.objects
+            .iter()
+            .find(|o| o.task_object)
+            .map_or([0.0; 3], |o| o.position)
     }
 
     /// Key frames of the scripted hand (gripper_link targets).
@@ -237,61 +290,62 @@ impl Task {
             };
         match self.kind {
             TaskKind::Reach => {
-                let mut v = vec![kf([0.6, 0.0, z + 0.25], forward(), false, 0.0)];
+                // The gripper points down throughout (the posture of the other
+                // table-top tasks; pointing forward this close to the robot
+                // folds the arm against the torso).
+                let home = [0.65, 0.0, z + 0.20];
+                let mut v = vec![kf(home, down(), false, 0.0)];
                 for g in &self.goals {
-                    v.push(kf(*g, forward(), false, 1.5));
-                    v.push(kf(*g, forward(), false, 0.4)); // pause at the waypoint
+                    v.push(kf(*g, down(), false, 1.5));
+                    v.push(kf(*g, down(), false, 0.4)); // pause at the waypoint
                 }
-                v.push(kf([0.6, 0.0, z + 0.25], forward(), false, 1.5));
+                v.push(kf(home, down(), false, 1.5));
                 v
             }
             TaskKind::Push => {
-                let c = self.objects[1].position;
-                let g = self.goals[0];
-                let behind = [c[0], c[1] + 0.10, z + 0.03];
+                let c = self.task_object_position();
+                let g = self.goals.first().copied().unwrap_or_default();
+                // The closed gripper points down, its fingertips 1.3 cm above
+                // the table, and pushes the cube along -y with the fingers
+                // (together 6 cm wide along y).
+                let h = z + PUSH_HEIGHT_M;
+                let behind = [c[0], c[1] + 0.10, h];
+                let end = [g[0], g[1] + CUBE / 2.0 + 0.03, h];
                 vec![
-                    kf([0.6, 0.25, z + 0.20], forward(), true, 0.0),
-                    kf([behind[0], behind[1], z + 0.15], forward(), true, 1.5),
-                    kf(behind, forward(), true, 1.0),
-                    kf(behind, forward(), true, 0.4),
-                    kf(
-                        [g[0], g[1] + CUBE / 2.0 + 0.045, z + 0.03],
-                        forward(),
-                        true,
-                        2.5,
-                    ),
-                    kf(
-                        [g[0], g[1] + CUBE / 2.0 + 0.045, z + 0.03],
-                        forward(),
-                        true,
-                        0.4,
-                    ),
-                    kf([g[0], g[1] + 0.15, z + 0.20], forward(), true, 1.2),
+                    kf([0.65, 0.25, z + 0.20], down(), true, 0.0),
+                    kf([behind[0], behind[1], z + 0.15], down(), true, 1.5),
+                    kf(behind, down(), true, 1.0),
+                    kf(behind, down(), true, 0.4),
+                    kf(end, down(), true, 2.5),
+                    kf(end, down(), true, 0.4),
+                    kf([end[0], end[1] + 0.10, z + 0.20], down(), true, 1.2),
                 ]
             }
             TaskKind::PickAndPlace => {
-                let c = self.objects[1].position;
-                let g = self.goals[0];
-                let grasp_z = c[2] + 0.0;
+                let c = self.task_object_position();
+                let g = self.goals.first().copied().unwrap_or_default();
+                // Fingertips (3.2 cm below gripper_link when pointing down) 1.3 cm
+                // above the table: the fingers close on the cube's upper part.
+                let grasp_z = z + GRASP_HEIGHT_M;
                 vec![
-                    kf([0.6, 0.0, z + 0.25], down(), false, 0.0),
+                    kf([0.65, 0.0, z + 0.20], down(), false, 0.0),
                     kf([c[0], c[1], z + 0.18], down(), false, 1.5),
                     kf([c[0], c[1], grasp_z], down(), false, 1.0),
                     kf([c[0], c[1], grasp_z], down(), true, 0.5),
                     kf([c[0], c[1], z + 0.18], down(), true, 1.0),
                     kf([g[0], g[1], z + 0.18], down(), true, 1.8),
-                    kf([g[0], g[1], g[2] + 0.005], down(), true, 1.0),
-                    kf([g[0], g[1], g[2] + 0.005], down(), false, 0.5),
+                    kf([g[0], g[1], grasp_z + 0.005], down(), true, 1.0),
+                    kf([g[0], g[1], grasp_z + 0.005], down(), false, 0.5),
                     kf([g[0], g[1], z + 0.18], down(), false, 1.0),
                 ]
             }
             TaskKind::Pouring => {
-                let b = self.objects[1].position;
-                let cup = self.goals[0];
+                let b = self.task_object_position();
+                let cup = self.goals.first().copied().unwrap_or_default();
                 let tilt = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -1.9);
                 let hold = [cup[0] - 0.0, cup[1] + 0.09, cup[2] + 0.20];
                 vec![
-                    kf([0.55, 0.25, b[2]], forward(), false, 0.0),
+                    kf([0.62, 0.25, b[2] + 0.05], forward(), false, 0.0),
                     kf([b[0] - 0.02, b[1], b[2]], forward(), false, 1.5),
                     kf([b[0] - 0.02, b[1], b[2]], forward(), true, 0.5),
                     kf([b[0] - 0.02, b[1], b[2] + 0.15], forward(), true, 1.0),
@@ -302,7 +356,7 @@ impl Task {
                     kf([b[0] - 0.02, b[1], b[2] + 0.15], forward(), true, 1.8),
                     kf([b[0] - 0.02, b[1], b[2] + 0.005], forward(), true, 1.0),
                     kf([b[0] - 0.02, b[1], b[2] + 0.005], forward(), false, 0.5),
-                    kf([0.55, 0.25, b[2] + 0.05], forward(), false, 1.2),
+                    kf([0.62, 0.25, b[2] + 0.05], forward(), false, 1.2),
                 ]
             }
         }
@@ -380,5 +434,129 @@ impl Task {
             }
         }
         Ok(frames)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+
+    /// A task, its objects (name, shape, position, task object) and its goals.
+    type Expected = (
+        TaskKind,
+        Vec<(&'static str, SceneShape, [f64; 3], bool)>,
+        Vec<[f64; 3]>,
+    );
+
+    fn close(a: &[f64], b: &[f64]) -> bool {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12)
+    }
+
+    /// The objects and goals the tasks were built from in code before the
+    /// scenes moved to files: the files must say exactly this.
+    #[test]
+    fn embedded_scene_files_hold_the_task_definitions() {
+        let z = TABLE_TOP_Z_M;
+        let ident = [1.0, 0.0, 0.0, 0.0];
+        let table = (
+            "table",
+            SceneShape::Box {
+                size: [0.6, 1.2, z],
+            },
+            [0.85, 0.0, z / 2.0],
+            false,
+        );
+        let cube = |p: [f64; 3]| ("cube", SceneShape::Box { size: [CUBE; 3] }, p, true);
+        let expected: Vec<Expected> = vec![
+            (
+                TaskKind::Reach,
+                vec![table.clone()],
+                vec![
+                    [0.68, 0.22, z + 0.12],
+                    [0.72, -0.02, z + 0.18],
+                    [0.62, -0.24, z + 0.10],
+                ],
+            ),
+            (
+                TaskKind::Push,
+                vec![table.clone(), cube([0.70, 0.15, z + CUBE / 2.0])],
+                vec![[0.70, -0.10, z + CUBE / 2.0]],
+            ),
+            (
+                TaskKind::PickAndPlace,
+                vec![table.clone(), cube([0.68, 0.18, z + CUBE / 2.0])],
+                vec![[0.68, -0.18, z + CUBE / 2.0]],
+            ),
+            (
+                TaskKind::Pouring,
+                vec![
+                    table.clone(),
+                    (
+                        "bottle",
+                        SceneShape::Cylinder {
+                            radius: 0.03,
+                            length: 0.18,
+                        },
+                        [0.80, 0.25, z + 0.09],
+                        true,
+                    ),
+                    (
+                        "cup",
+                        SceneShape::Cylinder {
+                            radius: 0.045,
+                            length: 0.09,
+                        },
+                        [0.82, -0.15, z + 0.045],
+                        false,
+                    ),
+                ],
+                vec![[0.82, -0.15, z + 0.045]],
+            ),
+        ];
+        for (kind, objects, goals) in expected {
+            let task = Task::new(kind);
+            let scene = task.scene();
+            assert_eq!(scene.objects.len(), objects.len(), "{kind:?}");
+            for (o, (name, shape, pos, task_object)) in scene.objects.iter().zip(&objects) {
+                assert_eq!(o.name, *name);
+                match (&o.shape, shape) {
+                    (SceneShape::Box { size: a }, SceneShape::Box { size: b }) => {
+                        assert!(close(a, b), "{kind:?} {name}")
+                    }
+                    (
+                        SceneShape::Cylinder {
+                            radius: r1,
+                            length: l1,
+                        },
+                        SceneShape::Cylinder {
+                            radius: r2,
+                            length: l2,
+                        },
+                    ) => assert!(close(&[*r1, *l1], &[*r2, *l2]), "{kind:?} {name}"),
+                    other => panic!("{kind:?} {name}: {other:?}"),
+                }
+                assert!(close(&o.position, pos), "{kind:?} {name}");
+                assert!(close(&o.orientation_wxyz, &ident), "{kind:?} {name}");
+                assert_eq!(o.task_object, *task_object, "{kind:?} {name}");
+            }
+            assert_eq!(task.goals.len(), goals.len());
+            for (g, e) in task.goals.iter().zip(&goals) {
+                assert!(close(g, e), "{kind:?} goal");
+            }
+            assert_eq!(scene.name, kind.name());
+            assert_eq!(scene, Scene::embedded(kind.name()).unwrap());
+        }
+    }
+
+    #[test]
+    fn with_scene_checks_what_the_task_needs() {
+        let mut scene = Task::new(TaskKind::Push).scene();
+        scene.objects[1].position[1] = 0.2;
+        let task = Task::with_scene(TaskKind::Push, &scene).unwrap();
+        assert_eq!(task.objects[1].position[1], 0.2);
+        assert!(Task::with_scene(TaskKind::Reach, &scene).is_err());
+        scene.objects[1].task_object = false;
+        assert!(Task::with_scene(TaskKind::Push, &scene).is_err());
     }
 }

@@ -100,6 +100,14 @@ pub enum Error {
         /// Number of budgets.
         budgets: usize,
     },
+    /// A list of candidate indices does not have one entry per candidate.
+    #[error("got {indices} candidate indices for {candidates} candidates")]
+    IndexCount {
+        /// Number of candidates.
+        candidates: usize,
+        /// Number of indices.
+        indices: usize,
+    },
     /// A SIMD kernel was requested explicitly on a CPU that does not support it.
     #[error("the {level} DTW kernel is not supported by this CPU")]
     UnsupportedSimd {

@@ -367,7 +367,31 @@ impl Validator {
         seed: u64,
         first_index: u64,
     ) -> Result<Vec<Decision>> {
-        let index = |j: usize| first_index.wrapping_add(j as u64);
+        let indices: Vec<u64> = (0..candidates.len())
+            .map(|j| first_index.wrapping_add(j as u64))
+            .collect();
+        self.validate_indexed(candidates, seed, &indices)
+    }
+
+    /// Like [`validate`](Self::validate), with each candidate's global index given
+    /// (`indices[j]` for `candidates[j]`; for candidates that are not contiguous, e.g.
+    /// when some candidate indices failed to generate).
+    ///
+    /// Errors (checked before any work): as [`validate`](Self::validate), and a list of
+    /// indices of another length than the candidates.
+    pub fn validate_indexed(
+        &self,
+        candidates: &[Series<'_>],
+        seed: u64,
+        indices: &[u64],
+    ) -> Result<Vec<Decision>> {
+        if indices.len() != candidates.len() {
+            return Err(Error::IndexCount {
+                candidates: candidates.len(),
+                indices: indices.len(),
+            });
+        }
+        let index = |j: usize| indices[j];
         for (j, c) in candidates.iter().enumerate() {
             c.check_dims(self.dims, Which::Candidate(index(j)))?;
         }

@@ -14,6 +14,9 @@ pub enum Error {
     /// Building or querying the collision model failed.
     #[error(transparent)]
     Collision(#[from] crate::collision::CollisionError),
+    /// The DTW validation refused its input.
+    #[error(transparent)]
+    Dtw(#[from] arcade_dtw::Error),
     /// The planner could not produce a path.
     #[error(transparent)]
     Plan(#[from] crate::planner::PlanError),

@@ -79,8 +79,8 @@ struct ValidateOutput {
 /// `index` (uint64) arrays with one entry per candidate, and `min_s` (float), `threshold`
 /// (float), `s_values` (float64 array, one per accepted demonstration).
 ///
-/// Runs on the rayon thread pool (size from `RAYON_NUM_THREADS`, default: all cores) with the
-/// GIL released.
+/// Runs on the module's rayon thread pool (size from `RAYON_NUM_THREADS`, default: all cores;
+/// safe in forked children, see `crate::parallel`) with the GIL released.
 #[pyfunction]
 #[pyo3(signature = (accepted, candidates, beta, seed, first_index = 0, early_abandon = true))]
 fn dtw_validate<'py>(
@@ -95,25 +95,28 @@ fn dtw_validate<'py>(
     let accepted: Vec<OwnedSeries> = accepted.iter().map(OwnedSeries::from_array).collect();
     let candidates: Vec<OwnedSeries> = candidates.iter().map(OwnedSeries::from_array).collect();
     let out = py
-        .detach(|| -> arcade_dtw::Result<ValidateOutput> {
-            let accepted = accepted
-                .iter()
-                .map(OwnedSeries::series)
-                .collect::<arcade_dtw::Result<Vec<_>>>()?;
-            let candidates = candidates
-                .iter()
-                .map(OwnedSeries::series)
-                .collect::<arcade_dtw::Result<Vec<_>>>()?;
-            let validator = Validator::new(&accepted, beta)?.with_options(ValidatorOptions {
-                early_abandon,
-                ..ValidatorOptions::default()
-            })?;
-            let decisions = validator.validate(&candidates, seed, first_index)?;
-            Ok(ValidateOutput {
-                decisions,
-                min_s: validator.min_s(),
-                threshold: validator.threshold(),
-                s_values: validator.s_values().to_vec(),
+        .detach(|| {
+            crate::parallel::install(|| -> arcade_dtw::Result<ValidateOutput> {
+                let accepted = accepted
+                    .iter()
+                    .map(OwnedSeries::series)
+                    .collect::<arcade_dtw::Result<Vec<_>>>()?;
+                let candidates = candidates
+                    .iter()
+                    .map(OwnedSeries::series)
+                    .collect::<arcade_dtw::Result<Vec<_>>>()?;
+                let validator =
+                    Validator::new(&accepted, beta)?.with_options(ValidatorOptions {
+                        early_abandon,
+                        ..ValidatorOptions::default()
+                    })?;
+                let decisions = validator.validate(&candidates, seed, first_index)?;
+                Ok(ValidateOutput {
+                    decisions,
+                    min_s: validator.min_s(),
+                    threshold: validator.threshold(),
+                    s_values: validator.s_values().to_vec(),
+                })
             })
         })
         .map_err(dtw_error)?;

@@ -5,8 +5,12 @@
 //! and `py.detach` around anything that takes time. The logic lives in the
 //! library crates.
 
+mod collision;
+mod dataset;
 mod dtw;
 mod errors;
+mod parallel;
+mod plan;
 mod robot;
 
 use pyo3::prelude::*;
@@ -19,5 +23,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<robot::Robot>()?;
     m.add_class::<robot::Group>()?;
     dtw::register(m)?;
+    collision::register(m)?;
+    dataset::register(m)?;
+    plan::register(m)?;
     Ok(())
 }

@@ -16,7 +16,7 @@ use rand::SeedableRng;
 
 use crate::errors::{InputError, core_error};
 
-fn to_matrix(t: &Transform) -> Array2<f64> {
+pub(crate) fn to_matrix(t: &Transform) -> Array2<f64> {
     let mut m = Array2::<f64>::eye(4);
     for r in 0..3 {
         for c in 0..3 {
@@ -27,7 +27,7 @@ fn to_matrix(t: &Transform) -> Array2<f64> {
     m
 }
 
-fn from_matrix(m: &numpy::ndarray::ArrayView2<'_, f64>) -> PyResult<Transform> {
+pub(crate) fn from_matrix(m: &numpy::ndarray::ArrayView2<'_, f64>) -> PyResult<Transform> {
     if m.shape() != [4, 4] {
         return Err(InputError::new_err(format!(
             "a pose must be a 4x4 homogeneous matrix, got shape {:?}",

@@ -356,6 +356,12 @@ impl DatasetWriter {
         result.map_err(|e| write_error(e, self.path()))
     }
 
+    /// The dataset facts, to update before [`finish`](Self::finish) writes
+    /// them (e.g. counts known only at the end of a run).
+    pub fn meta_mut(&mut self) -> &mut DatasetMeta {
+        &mut self.meta
+    }
+
     /// Writes the `arcade` metadata record and the summary, fsyncs, and
     /// renames the file into place.
     pub fn finish(mut self) -> Result<()> {

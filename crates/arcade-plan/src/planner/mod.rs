@@ -1,9 +1,317 @@
-//! Planner (in progress).
+//! Joint-space motion planning: RRT-Connect, shortcutting and smoothing, and
+//! time parameterisation within joint velocity and acceleration limits.
+//!
+//! # Pipeline
+//!
+//! 1. [`Planner::plan`] runs **RRT-Connect** (Kuffner & LaValle, 2000) between
+//!    a start and a goal configuration and returns a piecewise-linear
+//!    [`JointPath`] whose every edge passed
+//!    [`StateValidator::is_motion_valid`](crate::StateValidator::is_motion_valid).
+//! 2. [`shortcut`] shortens it (random shortcuts, then
+//!    [`remove_redundant_vertices`]); [`smooth`] optionally cuts corners.
+//!    Both only ever insert edges that the validator's motion check accepted.
+//! 3. [`parameterize_blended`] (parabolic blends through the corners) or
+//!    [`parameterize_trapezoidal`] (rest at every waypoint) times the path
+//!    within per-joint velocity and acceleration limits ([`TimingLimits`]),
+//!    giving a [`TimedPath`]; [`TimedPath::resample`] samples it at a fixed
+//!    rate (the demonstration's) into a [`Trajectory`] (timestamps,
+//!    positions, velocities).
+//!
+//! # The algorithm
+//!
+//! Two trees grow, one from the start and one from the goal. Each iteration
+//! samples a configuration uniformly within the [`Bounds`], *extends* the
+//! active tree one step (at most [`PlannerOptions::range`], Euclidean in joint
+//! space) from its nearest node towards the sample, then *connects* the other
+//! tree towards the new node by repeated steps until it reaches it (the trees
+//! meet: a path) or a motion check fails. The trees then swap roles. Before any
+//! of this the start and goal are checked (finite, inside the bounds, valid)
+//! and the direct edge start -> goal is tried, which solves many table-top
+//! problems without a tree.
+//!
+//! Each tree is one flat `Vec<f64>` of node coordinates with a parallel
+//! `Vec<usize>` of parent indices. Nearest neighbours come from a tight linear
+//! scan over that flat array (squared distances, no square roots, no
+//! indirection). RRT-Connect's trees stay small on these problems: on the 7-D
+//! benchmark (`cargo bench -p arcade-plan --bench planner`) the two trees hold
+//! 21-46 nodes together at the median and under 100 at the 95th percentile,
+//! where a scan costs tens of nanoseconds and a KD-tree or GNAT would only add
+//! bookkeeping; revisit if trees reach thousands of nodes. The [`Planner`]
+//! keeps its trees and scratch buffers between calls, so after the first plan
+//! neither iterations nor plans allocate (unless a tree outgrows every
+//! earlier one; a test counts allocations), and [`Planner::plan_into`] writes
+//! the path into a buffer the caller reuses.
+//!
+//! **Determinism**: the sampler is a [`rand_chacha::ChaCha8Rng`] seeded from
+//! [`PlannerOptions::seed`] at the start of each plan, so the same inputs and
+//! seed give the same path on any machine and thread count. The time limit is
+//! the only source of non-determinism (a plan may time out on a slow machine).
+//!
+//! # Why our own planner
+//!
+//! Speed. `scale` plans thousands of candidates of ten-plus segments each.
+//! OMPL's RRTConnect (what MoveIt and the paper use) allocates a state per
+//! node, calls the checker through several layers of virtual dispatch, and
+//! checks motions one state at a time. Here one preallocated tree per side,
+//! no allocation and a motion check that is the SIMD sphere checker's "raked"
+//! edge test (all lanes test points spread along the edge) keep the loop
+//! tight, in the spirit of VAMP. OMPL is the peer this planner is compared
+//! against in the benchmark script (see BENCHMARKS.md, section 2).
+//!
+//! # Continuous joints
+//!
+//! Continuous (unbounded) joints are **bounded**, not wrapped: [`Bounds`]
+//! built from joint limits maps a joint whose limits are not finite to
+//! `[-pi, pi]`. Wrapping would make the shortest motion between two angles
+//! cross `+-pi`, and the validator's straight-line motion check
+//! (`is_motion_valid(a, b)`, linear interpolation of joint values) cannot
+//! express that. Bounding loses nothing for a revolute joint (every angle is
+//! reachable) and keeps every edge a straight segment that the validator and
+//! the time parameterisation see identically. Start and goal may lie outside
+//! the bounds by at most [`PlannerOptions::bounds_tolerance`]
+//! (MotionBenchMaker joint values overshoot `+-pi` by 2.5e-6).
+//!
+//! # Time parameterisation
+//!
+//! Both methods keep every joint within both of its limits at every instant
+//! (not only at samples), start and end at rest exactly at the path's end
+//! points, and were checked by finite differences of resampled output.
+//!
+//! - [`parameterize_trapezoidal`]: along each straight segment, a
+//!   synchronised trapezoidal (or, for short segments, triangular) profile of
+//!   the path parameter, at rest at every waypoint. On a segment with joint
+//!   displacement `d`, the parameter `s in [0, 1]` is limited to
+//!   `ds/dt <= min_j vmax_j / |d_j|` and `d2s/dt2 <= min_j amax_j / |d_j|`:
+//!   the time-optimal rest-to-rest profile for that segment. Every position
+//!   lies on a collision-checked edge.
+//! - [`parameterize_blended`]: linear segments with parabolic blends (LSPB).
+//!   Each segment is crossed at the fastest constant joint velocity its
+//!   velocity limits allow (lowered where two blends would overlap); at each
+//!   corner the velocity changes linearly from one segment's to the next's
+//!   over the shortest time the acceleration limits allow. Velocities in a
+//!   blend are convex combinations of the two cruise velocities and the
+//!   acceleration is constant, so both limits hold exactly. A blend cuts its
+//!   corner (a quadratic Bezier with the waypoint as control point), so its
+//!   curve is checked with the validator as short chords; where that fails,
+//!   or at requested stops (e.g. gripper switches), the trajectory rests at
+//!   the waypoint instead. Typically 15-25% faster than rest-to-rest on the
+//!   7-D tests. It is not the full time-optimal solution along the blended
+//!   path (Kunz & Stilman's phase-plane method would also speed up through
+//!   the blends).
+//!
+//! # Example
+//!
+//! ```
+//! use arcade_plan::planner::{Bounds, Planner, PlannerOptions};
+//! use arcade_plan::StateValidator;
+//!
+//! /// The square [-1, 1]^2 with nothing in it.
+//! struct Free;
+//! impl StateValidator for Free {
+//!     fn dof(&self) -> usize { 2 }
+//!     fn is_valid(&self, _q: &[f64]) -> bool { true }
+//!     fn is_motion_valid(&self, _a: &[f64], _b: &[f64]) -> bool { true }
+//! }
+//!
+//! let bounds = Bounds::new(vec![-1.0, -1.0], vec![1.0, 1.0]).unwrap();
+//! let mut planner = Planner::new(bounds, PlannerOptions::default()).unwrap();
+//! let solution = planner.plan(&[-0.5, -0.5], &[0.5, 0.5], &Free).unwrap();
+//! assert_eq!(solution.path.len(), 2); // the direct edge
+//! ```
+
+mod bounds;
+mod parabolic_blend;
+mod path;
+mod rrt_connect;
+mod shortcut;
+mod time_parameterization;
+
+use std::time::Duration;
+
 use thiserror::Error;
-/// Planning errors.
-#[derive(Debug, Error)]
+
+pub use bounds::Bounds;
+pub use parabolic_blend::{BlendOptions, parameterize_blended};
+pub use path::JointPath;
+pub use rrt_connect::{PlanStats, Planner, PlannerOptions, Solution};
+pub use shortcut::{ShortcutOptions, SmoothOptions, remove_redundant_vertices, shortcut, smooth};
+pub use time_parameterization::{TimedPath, TimingLimits, Trajectory, parameterize_trapezoidal};
+
+/// Why a start or goal configuration was rejected.
+#[derive(Clone, Debug, PartialEq, Error)]
+#[non_exhaustive]
+pub enum InvalidState {
+    /// A joint value lies outside the planner's bounds (beyond the tolerance).
+    #[error("joint {joint} is {value}, outside its bounds [{lower}, {upper}]")]
+    OutOfBounds {
+        /// Index of the joint.
+        joint: usize,
+        /// Its value.
+        value: f64,
+        /// Lower bound.
+        lower: f64,
+        /// Upper bound.
+        upper: f64,
+    },
+    /// The validator reports the configuration in collision.
+    #[error("the configuration is in collision")]
+    InCollision,
+}
+
+/// Planning errors: bad input, and the ways a plan can fail.
+#[derive(Clone, Debug, PartialEq, Error)]
+#[non_exhaustive]
 pub enum PlanError {
-    /// Invalid input.
-    #[error("{0}")]
-    Invalid(String),
+    /// A configuration, path, limit list or validator has the wrong number of
+    /// joints.
+    #[error("{what} has {found} values, expected {expected}")]
+    DimensionMismatch {
+        /// What had the wrong length.
+        what: &'static str,
+        /// The number of joints expected.
+        expected: usize,
+        /// The number found.
+        found: usize,
+    },
+    /// A configuration or path holds a NaN or an infinity.
+    #[error("{what} has the non-finite value {value} at joint {joint}")]
+    NonFinite {
+        /// What held the value.
+        what: &'static str,
+        /// Index of the joint (within a waypoint).
+        joint: usize,
+        /// The value.
+        value: f64,
+    },
+    /// The start configuration is out of bounds or in collision.
+    #[error("invalid start configuration: {0}")]
+    InvalidStart(InvalidState),
+    /// The goal configuration is out of bounds or in collision.
+    #[error("invalid goal configuration: {0}")]
+    InvalidGoal(InvalidState),
+    /// The time limit passed before the trees met.
+    #[error(
+        "no path within the time limit: {elapsed:?} elapsed, {iterations} iterations, \
+         trees of {start_tree_nodes} (start) and {goal_tree_nodes} (goal) nodes"
+    )]
+    Timeout {
+        /// Time spent.
+        elapsed: Duration,
+        /// Iterations run.
+        iterations: usize,
+        /// Nodes in the start tree.
+        start_tree_nodes: usize,
+        /// Nodes in the goal tree.
+        goal_tree_nodes: usize,
+    },
+    /// The iteration cap was reached before the trees met (for example
+    /// because the goal is enclosed by obstacles).
+    #[error(
+        "no path within {iterations} iterations ({elapsed:?}), \
+         trees of {start_tree_nodes} (start) and {goal_tree_nodes} (goal) nodes"
+    )]
+    IterationCap {
+        /// Iterations run (the cap).
+        iterations: usize,
+        /// Time spent.
+        elapsed: Duration,
+        /// Nodes in the start tree.
+        start_tree_nodes: usize,
+        /// Nodes in the goal tree.
+        goal_tree_nodes: usize,
+    },
+    /// Joint bounds with a lower bound above the upper one, or a NaN.
+    #[error("joint {joint} has invalid bounds [{lower}, {upper}]")]
+    InvalidBounds {
+        /// Index of the joint.
+        joint: usize,
+        /// Lower bound.
+        lower: f64,
+        /// Upper bound.
+        upper: f64,
+    },
+    /// A velocity or acceleration limit that is not positive and finite.
+    #[error("joint {joint} has an invalid {what} limit {value} (must be positive and finite)")]
+    InvalidLimit {
+        /// Index of the joint.
+        joint: usize,
+        /// `"velocity"` or `"acceleration"`.
+        what: &'static str,
+        /// The value.
+        value: f64,
+    },
+    /// An option outside its allowed range.
+    #[error("invalid option {name} = {value}: {reason}")]
+    InvalidOption {
+        /// The option's name.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What it must be.
+        reason: &'static str,
+    },
+    /// A path with no waypoints where one is needed.
+    #[error("the path has no waypoints")]
+    EmptyPath,
+}
+
+/// Checks that `q` has `expected` finite values.
+pub(crate) fn check_config(
+    q: &[f64],
+    expected: usize,
+    what: &'static str,
+) -> Result<(), PlanError> {
+    if q.len() != expected {
+        return Err(PlanError::DimensionMismatch {
+            what,
+            expected,
+            found: q.len(),
+        });
+    }
+    check_finite(q, what)
+}
+
+/// Checks that every value of `values` is finite (`joint` is the index modulo
+/// nothing: callers pass one waypoint at a time).
+pub(crate) fn check_finite(values: &[f64], what: &'static str) -> Result<(), PlanError> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(joint) => Err(PlanError::NonFinite {
+            what,
+            joint,
+            value: values[joint],
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Checks that the validator plans in `expected` dimensions.
+pub(crate) fn check_validator_dof(found: usize, expected: usize) -> Result<(), PlanError> {
+    if found != expected {
+        return Err(PlanError::DimensionMismatch {
+            what: "the validator",
+            expected,
+            found,
+        });
+    }
+    Ok(())
+}
+
+/// Squared Euclidean distance.
+#[inline]
+pub(crate) fn distance_squared(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| {
+            let d = x - y;
+            d * d
+        })
+        .sum()
+}
+
+/// Writes `a + t (b - a)` into `out`.
+#[inline]
+pub(crate) fn interpolate(a: &[f64], b: &[f64], t: f64, out: &mut [f64]) {
+    for ((o, x), y) in out.iter_mut().zip(a).zip(b) {
+        *o = x + t * (y - x);
+    }
 }

@@ -1,0 +1,887 @@
+//! The planning benchmark (issue 4): MotionBenchMaker Fetch problems, table-top
+//! problems like ARCADE's waypoints, and collision checks per second.
+//!
+//! ```sh
+//! cargo run --release -p arcade-plan --example mbm_bench -- --mbm-dir DIR [options]
+//! ```
+//!
+//! `DIR` holds one folder per problem set, each with `sceneNNNN.yaml` (a MoveIt
+//! PlanningScene) and `requestNNNN.yaml` (a MotionPlanRequest: start state and
+//! joint goal of group `arm_with_torso`). Every problem is planned with our
+//! RRT-Connect (the fast sphere checker, confirmed by the exact one where it
+//! reports contact), shortcut, and the returned path re-validated independently
+//! by the exact checker at a fine joint-space resolution. Planning time is the
+//! wall-clock time of `Planner::plan` (start and goal checks, direct edge, RRT),
+//! shortcutting reported apart.
+//!
+//! Options:
+//! - `--mbm-dir DIR`: the MotionBenchMaker problems (the MBM part is skipped without it).
+//! - `--sets a,b`: only these sets (folder names); `--limit N`: first N problems per set.
+//! - `--urdf FILE` / `--package-dir DIR` / `--srdf FILE`: another robot description
+//!   (e.g. the official Fetch) and its allowed-collision matrix.
+//! - `--time-limit-ms MS` (default 1000): per-plan limit; `--seed S` (default 0).
+//! - `--resolution RAD` (default 0.005): the exact re-validation's joint step.
+//! - `--tabletop N` (default 100; 0 skips): table-top problems from the embedded task scenes.
+//! - `--rates` / `--no-rates`: collision checks per second (on by default).
+//! - `--json FILE`: every problem (start, goal, held joints, scene) and result, for
+//!   `scripts/bench_planning.py`, which runs OMPL on the same problems.
+#![allow(missing_docs, clippy::print_stdout, clippy::print_stderr)]
+
+use std::collections::{BTreeMap, HashMap};
+use std::f64::consts::{FRAC_PI_2, PI};
+use std::hint::black_box;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use arcade_core::ik::{IkOptions, IkSolver, IkTarget};
+use arcade_core::package::PackageResolver;
+use arcade_core::robot::Geometry;
+use arcade_core::scene::{Scene, TriangleMesh};
+use arcade_core::{KinematicChain, LoadOptions, Robot, Transform};
+use arcade_plan::StateValidator;
+use arcade_plan::collision::fast::{FastChecker, FastOptions};
+use arcade_plan::collision::spheres::{SphereModel, SphereOptions};
+use arcade_plan::collision::{AcmOptions, AllowedCollisionMatrix, ExactChecker};
+use arcade_plan::planner::{Bounds, PlanError, Planner, PlannerOptions, ShortcutOptions};
+use arcade_plan::world::World;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::Deserialize;
+use serde_json::{Value, json};
+
+type BoxError = Box<dyn std::error::Error>;
+
+/// Command-line options.
+struct Args {
+    mbm_dir: Option<PathBuf>,
+    sets: Option<Vec<String>>,
+    limit: usize,
+    urdf: Option<PathBuf>,
+    package_dirs: Vec<PathBuf>,
+    srdf: Option<PathBuf>,
+    time_limit: Duration,
+    seed: u64,
+    resolution: f64,
+    tabletop: usize,
+    rates: bool,
+    json: Option<PathBuf>,
+    validator: String,
+    fast_resolution: Option<f64>,
+}
+
+fn parse_args() -> Result<Args, BoxError> {
+    let mut a = Args {
+        mbm_dir: None,
+        sets: None,
+        limit: usize::MAX,
+        urdf: None,
+        package_dirs: Vec::new(),
+        srdf: None,
+        time_limit: Duration::from_millis(1000),
+        seed: 0,
+        resolution: 0.005,
+        tabletop: 100,
+        rates: true,
+        json: None,
+        validator: "confirmed".into(),
+        fast_resolution: None,
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(flag) = it.next() {
+        let mut value = || it.next().ok_or_else(|| format!("{flag} needs a value"));
+        match flag.as_str() {
+            "--mbm-dir" => a.mbm_dir = Some(value()?.into()),
+            "--sets" => a.sets = Some(value()?.split(',').map(str::to_owned).collect()),
+            "--limit" => a.limit = value()?.parse()?,
+            "--urdf" => a.urdf = Some(value()?.into()),
+            "--package-dir" => a.package_dirs.push(value()?.into()),
+            "--srdf" => a.srdf = Some(value()?.into()),
+            "--time-limit-ms" => {
+                a.time_limit = Duration::from_secs_f64(value()?.parse::<f64>()? / 1e3)
+            }
+            "--seed" => a.seed = value()?.parse()?,
+            "--resolution" => a.resolution = value()?.parse()?,
+            "--tabletop" => a.tabletop = value()?.parse()?,
+            "--rates" => a.rates = true,
+            "--no-rates" => a.rates = false,
+            "--json" => a.json = Some(value()?.into()),
+            "--validator" => {
+                a.validator = value()?;
+                if !["confirmed", "fast", "exact"].contains(&a.validator.as_str()) {
+                    return Err("--validator is confirmed, fast or exact".into());
+                }
+            }
+            "--fast-resolution" => a.fast_resolution = Some(value()?.parse()?),
+            "-h" | "--help" => {
+                println!(
+                    "mbm_bench [--mbm-dir DIR] [--sets a,b] [--limit N] [--urdf FILE] [--package-dir DIR] \
+                     [--srdf FILE] [--time-limit-ms MS] [--seed S] [--resolution RAD] [--tabletop N] \
+                     [--no-rates] [--json FILE]"
+                );
+                std::process::exit(0);
+            }
+            other => return Err(format!("unknown option '{other}' (see --help)").into()),
+        }
+    }
+    Ok(a)
+}
+
+// --- MotionPlanRequest YAML (the fields the benchmark needs) ---
+
+#[derive(Deserialize)]
+struct Request {
+    start_state: StartState,
+    goal_constraints: Vec<GoalConstraints>,
+    #[serde(default)]
+    group_name: Option<String>,
+}
+
+#[derive(Deserialize)]
+struct StartState {
+    joint_state: JointState,
+}
+
+#[derive(Deserialize)]
+struct JointState {
+    name: Vec<String>,
+    position: Vec<f64>,
+}
+
+#[derive(Deserialize)]
+struct GoalConstraints {
+    #[serde(default)]
+    joint_constraints: Vec<JointConstraint>,
+}
+
+#[derive(Deserialize)]
+struct JointConstraint {
+    joint_name: String,
+    position: f64,
+}
+
+/// One problem, ready to plan.
+struct Problem {
+    set: String,
+    id: String,
+    scene_file: Option<PathBuf>,
+    scene: Scene,
+    group: String,
+    tip: String,
+    held: BTreeMap<String, f64>,
+    start: Vec<f64>,
+    goal: Vec<f64>,
+}
+
+/// What happened to one problem.
+struct Outcome {
+    status: String,
+    plan_s: Option<f64>,
+    shortcut_s: Option<f64>,
+    waypoints: usize,
+    valid: Option<bool>,
+    fault: Option<String>,
+    direct: bool,
+    iterations: usize,
+    nodes: usize,
+}
+
+fn load_mbm_problem(
+    robot: &Robot,
+    set: &str,
+    scene_file: &Path,
+    request_file: &Path,
+) -> Result<Problem, BoxError> {
+    let scene = Scene::from_file(scene_file)?;
+    let text = std::fs::read_to_string(request_file)?;
+    let req: Request =
+        serde_norway::from_str(&text).map_err(|e| format!("{}: {e}", request_file.display()))?;
+    let group = req.group_name.unwrap_or_else(|| "arm_with_torso".into());
+    let js = &req.start_state.joint_state;
+    if js.name.len() != js.position.len() {
+        return Err(format!(
+            "{}: start state names and positions differ in length",
+            request_file.display()
+        )
+        .into());
+    }
+    let start_map: HashMap<&str, f64> = js
+        .name
+        .iter()
+        .map(String::as_str)
+        .zip(js.position.iter().copied())
+        .collect();
+    let goal_map: HashMap<&str, f64> = req
+        .goal_constraints
+        .first()
+        .ok_or("no goal constraints")?
+        .joint_constraints
+        .iter()
+        .map(|c| (c.joint_name.as_str(), c.position))
+        .collect();
+    // MotionBenchMaker goals put wrist_roll_link on the target.
+    let tip = "wrist_roll_link".to_owned();
+    let probe = arcade_core::group::load_group(robot, &group, Some(&tip), &HashMap::new())?;
+    let names = probe.joint_names();
+    // Held joints: the start state's values of every robot joint outside the group.
+    let held: BTreeMap<String, f64> = js
+        .name
+        .iter()
+        .zip(&js.position)
+        .filter(|(n, _)| !names.contains(n) && robot.joint_index(n).is_ok())
+        .map(|(n, v)| (n.clone(), *v))
+        .collect();
+    let pick = |m: &HashMap<&str, f64>, what: &str| -> Result<Vec<f64>, BoxError> {
+        names
+            .iter()
+            .map(|n| {
+                m.get(n.as_str())
+                    .copied()
+                    .ok_or_else(|| -> BoxError { format!("{what} lacks joint {n}").into() })
+            })
+            .collect()
+    };
+    let id = request_file
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("?")
+        .trim_start_matches("request")
+        .to_owned();
+    Ok(Problem {
+        set: set.to_owned(),
+        id,
+        scene_file: Some(scene_file.to_owned()),
+        scene,
+        group,
+        tip,
+        held,
+        start: pick(&start_map, "the start state")?,
+        goal: pick(&goal_map, "the goal")?,
+    })
+}
+
+fn load_mbm(robot: &Robot, args: &Args, dir: &Path) -> Result<Vec<Problem>, BoxError> {
+    let mut sets: Vec<PathBuf> = std::fs::read_dir(dir)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir())
+        .collect();
+    sets.sort();
+    let mut out = Vec::new();
+    for set_dir in sets {
+        let set = set_dir
+            .file_name()
+            .and_then(|s| s.to_str())
+            .unwrap_or("?")
+            .to_owned();
+        if let Some(only) = &args.sets
+            && !only.contains(&set)
+        {
+            continue;
+        }
+        let mut requests: Vec<PathBuf> = std::fs::read_dir(&set_dir)?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| {
+                p.file_name()
+                    .and_then(|s| s.to_str())
+                    .is_some_and(|s| s.starts_with("request") && s.ends_with(".yaml"))
+            })
+            .collect();
+        requests.sort();
+        for req in requests.into_iter().take(args.limit) {
+            let name = req.file_name().and_then(|s| s.to_str()).unwrap_or_default();
+            let scene_file = set_dir.join(name.replacen("request", "scene", 1));
+            out.push(load_mbm_problem(robot, &set, &scene_file, &req)?);
+        }
+    }
+    Ok(out)
+}
+
+/// Table-top problems: the gripper (pointing down, random yaw) at random
+/// poses 6-30 cm above the table of each embedded task scene, by IK; pairs of
+/// exactly-valid configurations.
+fn tabletop_problems(
+    robot: &Robot,
+    acm: &Option<AllowedCollisionMatrix>,
+    fast_resolution: Option<f64>,
+    count: usize,
+    seed: u64,
+) -> Result<Vec<Problem>, BoxError> {
+    let scenes = ["reach", "push", "pick_and_place", "pouring"];
+    let held = BTreeMap::from([(
+        "torso_lift_joint".to_owned(),
+        arcade_core::task::TORSO_HEIGHT_M,
+    )]);
+    let held_map: HashMap<String, f64> = held.clone().into_iter().collect();
+    let chain = arcade_core::group::load_group(robot, "arm", Some("gripper_link"), &held_map)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x7ab1e);
+    let mut out = Vec::with_capacity(count);
+    for (k, name) in scenes.iter().enumerate() {
+        let per = count / scenes.len() + usize::from(k < count % scenes.len());
+        let scene = Scene::embedded(name)?;
+        let world = make_world(robot, &chain, &scene, acm, fast_resolution)?;
+        let table = scene
+            .object("table")
+            .ok_or("embedded scene without a table")?;
+        let (cx, cy, top, hx, hy) = match table.shape {
+            arcade_core::scene::SceneShape::Box { size } => (
+                table.position[0],
+                table.position[1],
+                table.position[2] + size[2] / 2.0,
+                size[0] / 2.0,
+                size[1] / 2.0,
+            ),
+            _ => return Err("the table is not a box".into()),
+        };
+        let mut solver = IkSolver::new(&chain);
+        let ik = IkOptions::default();
+        let home = vec![0.0; chain.dof()];
+        let mut configs: Vec<Vec<f64>> = Vec::new();
+        let mut tries = 0;
+        while configs.len() < 2 * per && tries < 200 * per.max(1) {
+            tries += 1;
+            // Within reach: the near half of the table, inside its width.
+            let x = rng.random_range((cx - hx + 0.05)..(cx - hx + 0.40).min(cx + hx));
+            let y = rng.random_range((cy - hy + 0.1).max(-0.45)..(cy + hy - 0.1).min(0.45));
+            let z = top + rng.random_range(0.06..0.30);
+            let yaw = rng.random_range(-FRAC_PI_2..FRAC_PI_2);
+            let target = Transform::from_xyz_rpy([x, y, z], [0.0, FRAC_PI_2, yaw]);
+            let Ok(sol) = solver.solve(&IkTarget::Pose(target), Some(&home), &ik, &mut rng) else {
+                continue;
+            };
+            if world.exact.is_valid(&sol.q) {
+                configs.push(sol.q);
+            }
+        }
+        for pair in configs.chunks_exact(2) {
+            out.push(Problem {
+                set: "table_top".into(),
+                id: format!("{name}_{:03}", out.len()),
+                scene_file: None,
+                scene: scene.clone(),
+                group: "arm".into(),
+                tip: "gripper_link".into(),
+                held: held.clone(),
+                start: pair[0].clone(),
+                goal: pair[1].clone(),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// The planning world, as [`World::new`] builds it, except that robots with
+/// mesh collision geometry get their sphere model from the meshes
+/// (`World::new` uses `SphereModel::from_robot`, which refuses meshes), and
+/// the fast checker's edge resolution is `fast_resolution` when given.
+fn make_world(
+    robot: &Robot,
+    chain: &KinematicChain,
+    scene: &Scene,
+    acm: &Option<AllowedCollisionMatrix>,
+    fast_resolution: Option<f64>,
+) -> Result<World, BoxError> {
+    let acm = match acm {
+        Some(a) => a.clone(),
+        None if arcade_core::fetch::is_fetch_like(robot) => AllowedCollisionMatrix::fetch()?,
+        None => AllowedCollisionMatrix::compute(robot, &AcmOptions::default())?,
+    };
+    let has_meshes = robot.links.iter().any(|l| {
+        l.collision
+            .iter()
+            .any(|c| matches!(c.geometry, Geometry::Mesh { .. }))
+    });
+    if !has_meshes && fast_resolution.is_none() {
+        return Ok(World::new(robot, chain, scene, Some(acm))?);
+    }
+    let mut planning_scene = scene.clone();
+    planning_scene.objects.retain(|o| !o.task_object);
+    let exact = ExactChecker::new(robot, chain, &planning_scene, acm.clone())?;
+    let loader = |g: &Geometry| -> Result<Vec<[f64; 3]>, String> {
+        match g {
+            Geometry::Mesh { path: Some(p), .. } => TriangleMesh::from_stl_file(p)
+                .map(|m| m.vertices)
+                .map_err(|e| e.to_string()),
+            Geometry::Mesh { uri, .. } => Err(format!("mesh '{uri}' could not be resolved")),
+            _ => Err("not a mesh".into()),
+        }
+    };
+    let model = SphereModel::from_robot_with_meshes(robot, &SphereOptions::default(), &loader)?;
+    let mut allowed: Vec<(String, String)> = acm
+        .iter()
+        .map(|(a, b, _)| (a.to_owned(), b.to_owned()))
+        .collect();
+    allowed.extend(
+        planning_scene
+            .allowed_collisions
+            .iter()
+            .map(|[a, b]| (a.clone(), b.clone())),
+    );
+    let options = FastOptions {
+        resolution_rad: fast_resolution.unwrap_or(FastOptions::default().resolution_rad),
+        ..FastOptions::default()
+    };
+    let fast = FastChecker::new(robot, chain, &model, &planning_scene, &allowed, &options)?;
+    Ok(World {
+        exact,
+        fast,
+        planning_scene,
+    })
+}
+
+fn plan_one(
+    robot: &Robot,
+    acm: &Option<AllowedCollisionMatrix>,
+    p: &Problem,
+    planners: &mut HashMap<(String, String), Planner>,
+    args: &Args,
+    seed: u64,
+) -> Result<Outcome, BoxError> {
+    let held: HashMap<String, f64> = p.held.clone().into_iter().collect();
+    let chain: KinematicChain =
+        arcade_core::group::load_group(robot, &p.group, Some(&p.tip), &held)?;
+    let world = make_world(robot, &chain, &p.scene, acm, args.fast_resolution)?;
+    let confirmed = world.planning_validator();
+    let validator: &dyn StateValidator = match args.validator.as_str() {
+        "fast" => &world.fast,
+        "exact" => &world.exact,
+        _ => &confirmed,
+    };
+    let planner = match planners.entry((p.group.clone(), p.tip.clone())) {
+        std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+        std::collections::hash_map::Entry::Vacant(e) => {
+            let bounds = Bounds::from_joint_limits(chain.joints().iter().map(|j| &j.limits))?;
+            let options = PlannerOptions {
+                time_limit: Some(args.time_limit),
+                ..PlannerOptions::default()
+            };
+            e.insert(Planner::new(bounds, options)?)
+        }
+    };
+    planner.set_seed(seed);
+    let t0 = Instant::now();
+    let result = planner.plan(&p.start, &p.goal, validator);
+    let plan_s = t0.elapsed().as_secs_f64();
+    let mut sol = match result {
+        Ok(s) => s,
+        Err(e) => {
+            let status = match e {
+                PlanError::InvalidStart(_) => "invalid_start",
+                PlanError::InvalidGoal(_) => "invalid_goal",
+                PlanError::Timeout { .. } => "timeout",
+                PlanError::IterationCap { .. } => "iteration_cap",
+                _ => "error",
+            };
+            let fault = match e {
+                PlanError::InvalidStart(_) => world.explain(&p.start),
+                PlanError::InvalidGoal(_) => world.explain(&p.goal),
+                _ => None,
+            };
+            return Ok(Outcome {
+                status: status.into(),
+                plan_s: None,
+                shortcut_s: None,
+                waypoints: 0,
+                valid: None,
+                fault: fault.or_else(|| Some(e.to_string())),
+                direct: false,
+                iterations: 0,
+                nodes: 0,
+            });
+        }
+    };
+    let direct = sol.stats.direct;
+    let t1 = Instant::now();
+    if sol.path.len() > 2 {
+        let options = ShortcutOptions {
+            seed,
+            ..ShortcutOptions::default()
+        };
+        arcade_plan::planner::shortcut(&mut sol.path, validator, &options)?;
+    }
+    let shortcut_s = t1.elapsed().as_secs_f64();
+    // Independent exact re-validation of the returned path.
+    let path: Vec<Vec<f64>> = sol.path.waypoints().map(<[f64]>::to_vec).collect();
+    let check = world.exact.check_path(&path, args.resolution);
+    let ends_ok = path.first() == Some(&p.start) && path.last() == Some(&p.goal);
+    let valid = check.is_ok() && ends_ok;
+    let fault = match check {
+        Err(e) => {
+            // Which checker let the segment through (for the report).
+            let (a, b) = (&path[e.segment], &path[e.segment + 1]);
+            Some(format!(
+                "segment {} at {:.3}: {:?}; fast motion check {}, exact motion check at {} rad {}",
+                e.segment,
+                e.fraction,
+                e.fault,
+                if world.fast.is_motion_valid(a, b) {
+                    "passes"
+                } else {
+                    "fails"
+                },
+                world.exact.motion_resolution_rad(),
+                if world.exact.is_motion_valid(a, b) {
+                    "passes"
+                } else {
+                    "fails"
+                },
+            ))
+        }
+        Ok(()) if !ends_ok => Some("the path does not run from the start to the goal".into()),
+        Ok(()) => None,
+    };
+    Ok(Outcome {
+        status: "solved".into(),
+        plan_s: Some(plan_s),
+        shortcut_s: Some(shortcut_s),
+        waypoints: path.len(),
+        valid: Some(valid),
+        fault,
+        direct,
+        iterations: sol.stats.iterations,
+        nodes: sol.stats.start_tree_nodes + sol.stats.goal_tree_nodes,
+    })
+}
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((sorted.len() as f64 - 1.0) * p).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+fn fmt_time(s: f64) -> String {
+    if !s.is_finite() {
+        "-".into()
+    } else if s < 1e-3 {
+        format!("{:.0} us", s * 1e6)
+    } else if s < 1.0 {
+        format!("{:.2} ms", s * 1e3)
+    } else {
+        format!("{s:.2} s")
+    }
+}
+
+fn summarize(problems: &[Problem], outcomes: &[Outcome]) {
+    let mut sets: Vec<&str> = problems.iter().map(|p| p.set.as_str()).collect();
+    sets.dedup();
+    println!(
+        "| set | problems | solved | invalid start/goal (exact) | median plan | p95 plan | median shortcut | direct | exact re-validation |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|");
+    let mut all: Vec<usize> = Vec::new();
+    let mut rows = sets.clone();
+    if sets.len() > 1 && sets.iter().all(|s| *s != "table_top") {
+        rows.push("all");
+    }
+    for set in rows {
+        let idx: Vec<usize> = (0..problems.len())
+            .filter(|&i| set == "all" || problems[i].set == set)
+            .collect();
+        if set != "all" {
+            all.extend(&idx);
+        }
+        let solved: Vec<&Outcome> = idx
+            .iter()
+            .map(|&i| &outcomes[i])
+            .filter(|o| o.plan_s.is_some())
+            .collect();
+        let invalid = idx
+            .iter()
+            .filter(|&&i| outcomes[i].status.starts_with("invalid"))
+            .count();
+        let mut t: Vec<f64> = solved.iter().filter_map(|o| o.plan_s).collect();
+        t.sort_by(f64::total_cmp);
+        let mut sc: Vec<f64> = solved.iter().filter_map(|o| o.shortcut_s).collect();
+        sc.sort_by(f64::total_cmp);
+        let ok = solved.iter().filter(|o| o.valid == Some(true)).count();
+        let direct = solved.iter().filter(|o| o.direct).count();
+        println!(
+            "| {set} | {} | {} | {invalid} | {} | {} | {} | {direct} | {ok}/{} valid |",
+            idx.len(),
+            solved.len(),
+            fmt_time(percentile(&t, 0.5)),
+            fmt_time(percentile(&t, 0.95)),
+            fmt_time(percentile(&sc, 0.5)),
+            solved.len()
+        );
+    }
+    for (p, o) in problems.iter().zip(outcomes) {
+        if o.valid == Some(false) {
+            println!(
+                "  INVALID PATH {}/{}: {}",
+                p.set,
+                p.id,
+                o.fault.as_deref().unwrap_or("?")
+            );
+        }
+    }
+}
+
+/// On-CPU time of this thread (ns), from Linux's schedstat; wall time elsewhere.
+fn cpu_ns(start: Instant) -> u128 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<u128>().ok())
+        .unwrap_or_else(|| start.elapsed().as_nanos())
+}
+
+/// Configurations per CPU-second and per wall-second of `f` (which checks `n`).
+fn rate(f: &mut dyn FnMut() -> usize, n: usize, min_ms: u128) -> (f64, f64) {
+    let t0 = Instant::now();
+    let (c0, w0) = (cpu_ns(t0), Instant::now());
+    let mut reps = 0usize;
+    let mut sink = 0usize;
+    while w0.elapsed().as_millis() < min_ms || reps < 2 {
+        sink += f();
+        reps += 1;
+    }
+    let cpu = (cpu_ns(t0) - c0).max(1) as f64 * 1e-9;
+    let wall = w0.elapsed().as_secs_f64();
+    black_box(sink);
+    let total = (n * reps) as f64;
+    (total / cpu, total / wall)
+}
+
+/// Collision checks per second: the fast checker one at a time and batched,
+/// and the exact checker, on uniform ("mixed") and collision-free ("free")
+/// configurations of one group in one scene.
+fn rates(label: &str, world: &World, chain: &KinematicChain, seed: u64) -> Value {
+    let dof = chain.dof();
+    let n = 4096;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let sample = |rng: &mut ChaCha8Rng| -> Vec<f64> {
+        chain
+            .joints()
+            .iter()
+            .map(|j| {
+                let (lo, hi) = if j.limits.is_bounded() {
+                    (j.limits.lower, j.limits.upper)
+                } else {
+                    (-PI, PI)
+                };
+                rng.random_range(lo..=hi)
+            })
+            .collect()
+    };
+    let mut mixed = Vec::with_capacity(n * dof);
+    for _ in 0..n {
+        mixed.extend(sample(&mut rng));
+    }
+    let mut free = Vec::with_capacity(n * dof);
+    let mut guard = 0;
+    while free.len() < n * dof && guard < 200 * n {
+        guard += 1;
+        let q = sample(&mut rng);
+        if world.fast.is_valid(&q) {
+            free.extend(q);
+        }
+    }
+    let mut rows = Vec::new();
+    println!(
+        "| scene, group | set | checker | M configs per CPU-second | M configs per wall-second |"
+    );
+    println!("|---|---|---|---|---|");
+    for (set, qs) in [("mixed", &mixed), ("free", &free)] {
+        let m = qs.len() / dof;
+        if m == 0 {
+            continue;
+        }
+        let fast = &world.fast;
+        let mut entries: Vec<(String, (f64, f64))> = Vec::new();
+        entries.push((
+            "fast, one at a time".into(),
+            rate(
+                &mut || qs.chunks(dof).filter(|q| fast.is_valid(q)).count(),
+                m,
+                600,
+            ),
+        ));
+        let mut out = vec![false; m];
+        entries.push((
+            format!(
+                "fast, batched ({:?} x{})",
+                fast.kernel(),
+                fast.kernel().lanes()
+            ),
+            rate(
+                &mut || {
+                    let _ = fast.check_batch(qs, &mut out);
+                    usize::from(out[0])
+                },
+                m,
+                600,
+            ),
+        ));
+        let k = 256.min(m);
+        let exact = &world.exact;
+        entries.push((
+            "exact (parry3d), one at a time".into(),
+            rate(
+                &mut || {
+                    qs[..k * dof]
+                        .chunks(dof)
+                        .filter(|q| exact.is_valid(q))
+                        .count()
+                },
+                k,
+                400,
+            ),
+        ));
+        for (name, (c, w)) in entries {
+            println!(
+                "| {label} | {set} | {name} | {:.3} | {:.3} |",
+                c / 1e6,
+                w / 1e6
+            );
+            rows.push(json!({"scene": label, "set": set, "checker": name, "per_cpu_s": c, "per_wall_s": w}));
+        }
+    }
+    Value::Array(rows)
+}
+
+fn problem_json(p: &Problem, o: &Outcome, chain_names: &[String]) -> Value {
+    json!({
+        "set": p.set,
+        "id": p.id,
+        "scene_file": p.scene_file.as_ref().map(|f| f.display().to_string()),
+        "embedded_scene": if p.scene_file.is_none() { Some(p.scene.name.clone()) } else { None },
+        "group": p.group,
+        "tip": p.tip,
+        "held": p.held,
+        "joint_names": chain_names,
+        "start": p.start,
+        "goal": p.goal,
+        "status": o.status,
+        "plan_s": o.plan_s,
+        "shortcut_s": o.shortcut_s,
+        "waypoints": o.waypoints,
+        "valid": o.valid,
+        "direct": o.direct,
+        "iterations": o.iterations,
+        "nodes": o.nodes,
+        "fault": o.fault,
+    })
+}
+
+fn run() -> Result<(), BoxError> {
+    let args = parse_args()?;
+    let robot = match &args.urdf {
+        None => arcade_core::fetch::fetch()?,
+        Some(path) => {
+            let mut packages = PackageResolver::new();
+            for d in &args.package_dirs {
+                packages = packages.with_search_dir(d);
+            }
+            if args.package_dirs.is_empty()
+                && let Some(up) = path.parent().and_then(Path::parent).and_then(Path::parent)
+            {
+                // <dir>/<package>/robots/robot.urdf: <dir> holds the package.
+                packages = packages.with_search_dir(up);
+            }
+            arcade_core::fetch::load_robot(Some(path), &LoadOptions { packages })?
+        }
+    };
+    let acm = match &args.srdf {
+        Some(f) => Some(AllowedCollisionMatrix::from_srdf_file(f)?),
+        None => None,
+    };
+    println!(
+        "robot: {} ({}), ACM: {}, planner time limit {:?}, exact re-validation every {} rad",
+        robot.name,
+        robot.origin,
+        args.srdf
+            .as_ref()
+            .map_or("default (embedded Fetch's, or computed)".into(), |p| p
+                .display()
+                .to_string()),
+        args.time_limit,
+        args.resolution
+    );
+    let mut report = serde_json::Map::new();
+    report.insert(
+        "config".into(),
+        json!({
+            "urdf": args.urdf.as_ref().map(|p| p.display().to_string()),
+            "package_dirs": args.package_dirs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
+            "srdf": args.srdf.as_ref().map(|p| p.display().to_string()),
+            "time_limit_s": args.time_limit.as_secs_f64(),
+            "resolution": args.resolution,
+            "seed": args.seed,
+        }),
+    );
+    let mut planners = HashMap::new();
+    let mut sections: Vec<(&str, Vec<Problem>)> = Vec::new();
+    if let Some(dir) = &args.mbm_dir {
+        sections.push(("mbm", load_mbm(&robot, &args, dir)?));
+    }
+    if args.tabletop > 0 {
+        sections.push((
+            "tabletop",
+            tabletop_problems(&robot, &acm, args.fast_resolution, args.tabletop, args.seed)?,
+        ));
+    }
+    for (key, problems) in &sections {
+        println!("\n## {key}: {} problems", problems.len());
+        let mut outcomes = Vec::with_capacity(problems.len());
+        let mut rows = Vec::with_capacity(problems.len());
+        for (i, p) in problems.iter().enumerate() {
+            let o = plan_one(
+                &robot,
+                &acm,
+                p,
+                &mut planners,
+                &args,
+                args.seed.wrapping_add(i as u64),
+            )?;
+            let held: HashMap<String, f64> = p.held.clone().into_iter().collect();
+            let names = arcade_core::group::load_group(&robot, &p.group, Some(&p.tip), &held)?
+                .joint_names();
+            rows.push(problem_json(p, &o, &names));
+            outcomes.push(o);
+        }
+        summarize(problems, &outcomes);
+        report.insert((*key).into(), Value::Array(rows));
+    }
+    if args.rates {
+        println!("\n## collision checks per second (one thread)");
+        let held = HashMap::from([(
+            "torso_lift_joint".to_owned(),
+            arcade_core::task::TORSO_HEIGHT_M,
+        )]);
+        let chain = arcade_core::group::load_group(&robot, "arm", Some("gripper_link"), &held)?;
+        let scene = Scene::embedded("pick_and_place")?;
+        let world = make_world(&robot, &chain, &scene, &acm, args.fast_resolution)?;
+        let mut rows = match rates("pick_and_place, arm", &world, &chain, 1) {
+            Value::Array(r) => r,
+            _ => Vec::new(),
+        };
+        if let Some((_, problems)) = sections.iter().find(|(k, _)| *k == "mbm")
+            && let Some(p) = problems.first()
+        {
+            let held: HashMap<String, f64> = p.held.clone().into_iter().collect();
+            let chain = arcade_core::group::load_group(&robot, &p.group, Some(&p.tip), &held)?;
+            let world = make_world(&robot, &chain, &p.scene, &acm, args.fast_resolution)?;
+            let label = format!("{}/{}, {}", p.set, p.id, p.group);
+            if let Value::Array(r) = rates(&label, &world, &chain, 2) {
+                rows.extend(r);
+            }
+        }
+        report.insert("rates".into(), Value::Array(rows));
+    }
+    if let Some(path) = &args.json {
+        std::fs::write(path, serde_json::to_string(&Value::Object(report))?)?;
+        println!("\nwrote {}", path.display());
+    }
+    Ok(())
+}
+
+fn main() -> ExitCode {
+    match run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("mbm_bench: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

@@ -1,0 +1,839 @@
+//! The exact collision checker: parry3d (f64) against the URDF collision
+//! geometry, the scene's objects and the robot itself.
+//!
+//! - **Robot geometry**: each link's `<collision>` shapes (boxes, cylinders,
+//!   capsules, spheres as they are; meshes as the convex hull of their STL
+//!   file, scaled). A closed mesh that fills less than 90 % of its hull (not
+//!   convex, such as Fetch's official torso and base meshes) keeps its
+//!   triangle surface instead, as MoveIt does, so that the hull does not
+//!   cover its concave parts. A link whose mesh cannot be resolved or read is
+//!   an error.
+//! - **Scene**: boxes, cylinders and spheres as they are; meshes as triangle
+//!   meshes (surfaces, as MoveIt/FCL treat them: a link entirely inside a
+//!   closed mesh without touching its surface is not a contact).
+//! - **Moving and fixed links**: a link moves with the group when one of the
+//!   group's joints lies between it and the root (held joints, such as the
+//!   torso in Fetch's `arm` group, do not count). Moving links are checked
+//!   against the scene, against fixed links and against each other; fixed links
+//!   never against each other. Fixed links against the scene are checked once,
+//!   when the checker is built: such a contact makes every configuration
+//!   invalid (as in MoveIt) and is reported by [`ExactChecker::static_contact`].
+//! - **Allowed pairs**: the [`AllowedCollisionMatrix`] (robot links, or a
+//!   link and a scene object by name) plus the scene's `allowed_collisions`.
+//! - A pair collides when parry's intersection test says the shapes
+//!   intersect (touching counts); one bounding sphere per link and per object
+//!   is tested first.
+//!
+//! Kinematics stays in nalgebra f64 ([`arcade_core::Transform`]); poses are
+//! converted to parry's glam types in one place ([`to_pose`]).
+
+use std::cell::RefCell;
+
+use arcade_core::robot::Geometry;
+use arcade_core::scene::{Scene, SceneShape, TriangleMesh};
+use arcade_core::{KinematicChain, Robot, Transform};
+use parry3d_f64::bounding_volume::{BoundingSphere, BoundingVolume};
+use parry3d_f64::math::{Mat3, Pose, Rotation, Vector};
+use parry3d_f64::query::{contact, intersection_test};
+use parry3d_f64::shape::SharedShape;
+
+use super::CollisionError;
+use super::acm::AllowedCollisionMatrix;
+use crate::validity::StateValidator;
+
+/// Converts a transform of the kinematics (nalgebra) to a parry pose.
+pub fn to_pose(t: &Transform) -> Pose {
+    let m = Mat3::from_cols_array(&[
+        t.rot[(0, 0)],
+        t.rot[(1, 0)],
+        t.rot[(2, 0)],
+        t.rot[(0, 1)],
+        t.rot[(1, 1)],
+        t.rot[(2, 1)],
+        t.rot[(0, 2)],
+        t.rot[(1, 2)],
+        t.rot[(2, 2)],
+    ]);
+    Pose::from_parts(
+        Vector::new(t.trans.x, t.trans.y, t.trans.z),
+        Rotation::from_mat3(&m).normalize(),
+    )
+}
+
+/// A rigid set of shapes: one robot link or one scene object.
+#[derive(Clone)]
+pub(crate) struct Body {
+    /// Link or object name.
+    pub name: String,
+    /// Robot link index (for robot bodies).
+    pub link: usize,
+    /// `body_from_shape` and the shape.
+    parts: Vec<(Pose, SharedShape)>,
+    /// Bounding sphere in the body frame.
+    sphere: BoundingSphere,
+}
+
+impl Body {
+    fn new(name: String, link: usize, parts: Vec<(Pose, SharedShape)>) -> Option<Self> {
+        let mut iter = parts.iter();
+        let (p0, s0) = iter.next()?;
+        let mut sphere = s0.compute_bounding_sphere(p0);
+        for (p, s) in iter {
+            sphere = sphere.merged(&s.compute_bounding_sphere(p));
+        }
+        Some(Self {
+            name,
+            link,
+            parts,
+            sphere,
+        })
+    }
+}
+
+fn positive(v: f64) -> bool {
+    v.is_finite() && v > 0.0
+}
+
+/// Parry's cylinders and capsules run along y; URDF's and MoveIt's along z.
+fn z_up() -> Pose {
+    Pose::from_rotation(Rotation::from_rotation_x(std::f64::consts::FRAC_PI_2))
+}
+
+fn link_shape(
+    link: &str,
+    origin: &Transform,
+    geometry: &Geometry,
+) -> Result<(Pose, SharedShape), CollisionError> {
+    let bad = |reason: String| CollisionError::Geometry {
+        name: link.to_owned(),
+        reason,
+    };
+    let pose = to_pose(origin);
+    Ok(match geometry {
+        Geometry::Box { size } => {
+            if !size.iter().all(|&s| positive(s)) {
+                return Err(bad(format!("box size {size:?} must be positive")));
+            }
+            (
+                pose,
+                SharedShape::cuboid(size[0] / 2.0, size[1] / 2.0, size[2] / 2.0),
+            )
+        }
+        Geometry::Cylinder { radius, length } => {
+            if !(positive(*radius) && positive(*length)) {
+                return Err(bad(format!(
+                    "cylinder radius {radius} and length {length} must be positive"
+                )));
+            }
+            (pose * z_up(), SharedShape::cylinder(length / 2.0, *radius))
+        }
+        Geometry::Capsule { radius, length } => {
+            if !(positive(*radius) && length.is_finite() && *length >= 0.0) {
+                return Err(bad(format!(
+                    "capsule radius {radius} and length {length} must be positive"
+                )));
+            }
+            (pose, SharedShape::capsule_z(length / 2.0, *radius))
+        }
+        Geometry::Sphere { radius } => {
+            if !positive(*radius) {
+                return Err(bad(format!("sphere radius {radius} must be positive")));
+            }
+            (pose, SharedShape::ball(*radius))
+        }
+        Geometry::Mesh { uri, path, scale } => {
+            let Some(path) = path else {
+                return Err(bad(format!(
+                    "mesh '{uri}' could not be resolved (give its package directory)"
+                )));
+            };
+            let is_stl = path
+                .extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("stl"));
+            if !is_stl {
+                return Err(bad(format!(
+                    "mesh '{}' is not an STL file (only STL meshes are read)",
+                    path.display()
+                )));
+            }
+            if !scale.iter().all(|&s| positive(s)) {
+                return Err(bad(format!("mesh scale {scale:?} must be positive")));
+            }
+            let mesh = TriangleMesh::from_stl_file(path)?;
+            let points: Vec<Vector> = mesh
+                .vertices
+                .iter()
+                .map(|v| Vector::new(v[0] * scale[0], v[1] * scale[1], v[2] * scale[2]))
+                .collect();
+            let hull = SharedShape::convex_hull(&points).ok_or_else(|| {
+                bad(format!(
+                    "the convex hull of mesh '{}' is degenerate (flat or a point)",
+                    path.display()
+                ))
+            })?;
+            let hull_volume = hull.mass_properties(1.0).mass();
+            match closed_mesh_volume(&points, &mesh.triangles) {
+                // A closed mesh that fills clearly less than its hull is
+                // not convex: keep its surface (as MoveIt does) instead of
+                // a hull that would cover its concave parts.
+                Some(v) if v < NON_CONVEX_FILL * hull_volume => {
+                    let surface = SharedShape::trimesh(points, mesh.triangles.clone())
+                        .map_err(|e| bad(format!("invalid mesh '{}': {e}", path.display())))?;
+                    tracing::debug!(
+                        link,
+                        fill = v / hull_volume,
+                        "non-convex collision mesh kept as a triangle surface"
+                    );
+                    (pose, surface)
+                }
+                _ => (pose, hull),
+            }
+        }
+    })
+}
+
+/// A closed mesh whose volume is below this fraction of its convex hull's
+/// is treated as non-convex.
+const NON_CONVEX_FILL: f64 = 0.9;
+
+/// Volume enclosed by a closed triangle mesh, or `None` when it is not
+/// (nearly) closed or has no volume. "Nearly": at most 2 % of the edges are
+/// not shared by exactly two triangles (exported meshes often have a few
+/// such seams; the volume is then still close).
+fn closed_mesh_volume(points: &[Vector], triangles: &[[u32; 3]]) -> Option<f64> {
+    let mut edges: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
+    for t in triangles {
+        for k in 0..3 {
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            *edges.entry((a.min(b), a.max(b))).or_insert(0) += 1;
+        }
+    }
+    let open = edges.values().filter(|&&n| n != 2).count();
+    if edges.is_empty() || open * 50 > edges.len() {
+        return None;
+    }
+    let mut six_v = 0.0;
+    for t in triangles {
+        let [a, b, c] = t.map(|i| points.get(i as usize).copied());
+        let (Some(a), Some(b), Some(c)) = (a, b, c) else {
+            return None;
+        };
+        six_v += a.dot(b.cross(c));
+    }
+    let v = (six_v / 6.0).abs();
+    (v > 0.0).then_some(v)
+}
+
+fn object_shape(obj: &arcade_core::scene::SceneObject) -> Result<Body, CollisionError> {
+    let bad = |reason: String| CollisionError::Geometry {
+        name: obj.name.clone(),
+        reason,
+    };
+    let iso = obj.pose();
+    let (t, q) = (iso.translation.vector, iso.rotation);
+    if !(t.iter().all(|v| v.is_finite()) && [q.w, q.i, q.j, q.k].iter().all(|v| v.is_finite())) {
+        return Err(bad("the pose is not finite".into()));
+    }
+    let pose = Pose::from_parts(
+        Vector::new(t.x, t.y, t.z),
+        Rotation::from_xyzw(q.i, q.j, q.k, q.w).normalize(),
+    );
+    let part = match &obj.shape {
+        SceneShape::Box { size } => {
+            if !size.iter().all(|&s| positive(s)) {
+                return Err(bad(format!("box size {size:?} must be positive")));
+            }
+            (
+                pose,
+                SharedShape::cuboid(size[0] / 2.0, size[1] / 2.0, size[2] / 2.0),
+            )
+        }
+        SceneShape::Cylinder { radius, length } => {
+            if !(positive(*radius) && positive(*length)) {
+                return Err(bad(format!(
+                    "cylinder radius {radius} and length {length} must be positive"
+                )));
+            }
+            (pose * z_up(), SharedShape::cylinder(length / 2.0, *radius))
+        }
+        SceneShape::Sphere { radius } => {
+            if !positive(*radius) {
+                return Err(bad(format!("sphere radius {radius} must be positive")));
+            }
+            (pose, SharedShape::ball(*radius))
+        }
+        SceneShape::Mesh {
+            vertices,
+            triangles,
+            ..
+        } => {
+            let points: Vec<Vector> = vertices
+                .iter()
+                .map(|v| Vector::new(v[0], v[1], v[2]))
+                .collect();
+            let mesh = SharedShape::trimesh(points, triangles.clone())
+                .map_err(|e| bad(format!("invalid triangle mesh: {e}")))?;
+            (pose, mesh)
+        }
+    };
+    Body::new(obj.name.clone(), usize::MAX, vec![part])
+        .ok_or_else(|| bad("the object has no shape".into()))
+}
+
+fn parts_touch(a: &Body, pose_a: &Pose, b: &Body, pose_b: &Pose) -> bool {
+    let (ca, cb) = (
+        pose_a.transform_point(a.sphere.center),
+        pose_b.transform_point(b.sphere.center),
+    );
+    let r = a.sphere.radius + b.sphere.radius;
+    if ca.distance_squared(cb) > r * r {
+        return false;
+    }
+    for (pa, sa) in &a.parts {
+        let wa = *pose_a * *pa;
+        for (pb, sb) in &b.parts {
+            let wb = *pose_b * *pb;
+            // Unsupported shape pairs count as contact (conservative); the
+            // shapes built here are all supported.
+            match intersection_test(&wa, sa.as_ref(), &wb, sb.as_ref()) {
+                Ok(hit) if !hit.intersecting => {}
+                _ => return true,
+            }
+        }
+    }
+    false
+}
+
+/// Deepest penetration (m, >= 0) between two bodies in contact, or `None`
+/// when they do not touch. Pairs parry cannot measure (triangle meshes
+/// against some shapes) count as 0 m when they intersect.
+fn penetration(a: &Body, pose_a: &Pose, b: &Body, pose_b: &Pose) -> Option<f64> {
+    if !parts_touch(a, pose_a, b, pose_b) {
+        return None;
+    }
+    let mut deepest: Option<f64> = None;
+    for (pa, sa) in &a.parts {
+        let wa = *pose_a * *pa;
+        for (pb, sb) in &b.parts {
+            let wb = *pose_b * *pb;
+            let depth = match contact(&wa, sa.as_ref(), &wb, sb.as_ref(), 0.0) {
+                Ok(Some(c)) => Some((-c.dist).max(0.0)),
+                Ok(None) => None,
+                Err(_) => intersection_test(&wa, sa.as_ref(), &wb, sb.as_ref())
+                    .map_or(Some(0.0), |h| h.intersecting.then_some(0.0)),
+            };
+            if let Some(d) = depth {
+                deepest = Some(deepest.map_or(d, |x| x.max(d)));
+            }
+        }
+    }
+    Some(deepest.unwrap_or(0.0))
+}
+
+/// The robot's collision geometry: one body per link that has collision shapes.
+#[derive(Clone)]
+pub(crate) struct RobotGeometry {
+    bodies: Vec<Body>,
+}
+
+impl RobotGeometry {
+    pub(crate) fn new(robot: &Robot) -> Result<Self, CollisionError> {
+        let mut bodies = Vec::new();
+        for (li, link) in robot.links.iter().enumerate() {
+            let parts = link
+                .collision
+                .iter()
+                .map(|s| link_shape(&link.name, &s.origin, &s.geometry))
+                .collect::<Result<Vec<_>, _>>()?;
+            if let Some(body) = Body::new(link.name.clone(), li, parts) {
+                bodies.push(body);
+            }
+        }
+        Ok(Self { bodies })
+    }
+
+    pub(crate) fn bodies(&self) -> &[Body] {
+        &self.bodies
+    }
+
+    /// Body poses in the root frame for one value per robot joint.
+    pub(crate) fn body_poses(&self, robot: &Robot, q_by_joint: &[f64]) -> crate::Result<Vec<Pose>> {
+        let mut out = vec![Pose::IDENTITY; self.bodies.len()];
+        self.body_poses_into(robot, q_by_joint, &mut out)?;
+        Ok(out)
+    }
+
+    pub(crate) fn body_poses_into(
+        &self,
+        robot: &Robot,
+        q_by_joint: &[f64],
+        out: &mut [Pose],
+    ) -> crate::Result<()> {
+        let mut links = vec![Transform::IDENTITY; robot.links.len()];
+        robot.link_poses(q_by_joint, &mut links)?;
+        for (o, b) in out.iter_mut().zip(&self.bodies) {
+            *o = to_pose(&links[b.link]);
+        }
+        Ok(())
+    }
+
+    pub(crate) fn bodies_touch(&self, i: usize, pose_i: &Pose, j: usize, pose_j: &Pose) -> bool {
+        parts_touch(&self.bodies[i], pose_i, &self.bodies[j], pose_j)
+    }
+}
+
+/// Where and why a path is invalid.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("path invalid on segment {segment} at t = {fraction:.3} (q = {configuration:?}): {fault}")]
+pub struct PathCollision {
+    /// Index of the segment (from waypoint `segment` to `segment + 1`; 0 for a one-point path).
+    pub segment: usize,
+    /// Position along the segment, 0 (its start) to 1 (its end).
+    pub fraction: f64,
+    /// The configuration that failed (empty when the path itself is malformed).
+    pub configuration: Vec<f64>,
+    /// What failed.
+    pub fault: PathFault,
+}
+
+/// What made a path invalid.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PathFault {
+    /// Two bodies touch.
+    #[error("'{first}' touches '{second}'")]
+    Contact {
+        /// A robot link.
+        first: String,
+        /// Another robot link or a scene object.
+        second: String,
+    },
+    /// A joint value is outside its limits.
+    #[error("joint '{joint}' at {value} is outside its limits [{lower}, {upper}]")]
+    OutOfLimits {
+        /// The joint.
+        joint: String,
+        /// Its value.
+        value: f64,
+        /// Lower limit.
+        lower: f64,
+        /// Upper limit.
+        upper: f64,
+    },
+    /// The path or the resolution is malformed (empty, wrong lengths, NaN).
+    #[error("{reason}")]
+    Malformed {
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+thread_local! {
+    static SCRATCH: RefCell<(Vec<f64>, Vec<Transform>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+}
+
+/// The exact checker of one planning group of a robot in a scene.
+///
+/// ```
+/// use std::collections::HashMap;
+/// use arcade_plan::collision::{AllowedCollisionMatrix, ExactChecker};
+/// let robot = arcade_core::fetch::fetch().unwrap();
+/// let arm = arcade_core::group::load_group(&robot, "arm", None, &HashMap::new()).unwrap();
+/// let scene = arcade_core::scene::Scene::embedded("push").unwrap();
+/// let checker =
+///     ExactChecker::new(&robot, &arm, &scene, AllowedCollisionMatrix::fetch().unwrap()).unwrap();
+/// assert!(checker.is_valid(&[0.0; 7])); // the arm stretched out over the table
+/// // The arm hanging down from the shoulder goes through the table's edge and the base.
+/// let hanging = [0.0, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0];
+/// assert!(checker.first_contact(&hanging).is_some());
+/// assert!(checker.contacts(&hanging).iter().any(|(a, _)| a == "base_link"));
+/// ```
+#[derive(Clone)]
+pub struct ExactChecker {
+    robot: Robot,
+    chain: KinematicChain,
+    geometry: RobotGeometry,
+    objects: Vec<Body>,
+    /// Body index pairs (robot, robot) to check.
+    self_pairs: Vec<(usize, usize)>,
+    /// (robot body, object) pairs to check.
+    world_pairs: Vec<(usize, usize)>,
+    /// Whether each robot body moves with the group.
+    moving: Vec<bool>,
+    static_contact: Option<(String, String)>,
+    acm: AllowedCollisionMatrix,
+    motion_resolution_rad: f64,
+}
+
+/// The default joint-space resolution of [`StateValidator::is_motion_valid`] (rad, or m for prismatic joints).
+pub const DEFAULT_MOTION_RESOLUTION_RAD: f64 = 0.01;
+
+impl ExactChecker {
+    /// Builds the checker of `chain` (a group of `robot`, its held joints
+    /// folded in) in `scene`, with the allowed pairs of `acm` plus the scene's
+    /// `allowed_collisions`. The scene's frame must be the chain's base link
+    /// (an empty frame is taken to be it).
+    pub fn new(
+        robot: &Robot,
+        chain: &KinematicChain,
+        scene: &Scene,
+        acm: AllowedCollisionMatrix,
+    ) -> crate::Result<Self> {
+        if chain.robot_name != robot.name {
+            return Err(CollisionError::Invalid(format!(
+                "group '{}' belongs to robot '{}', not '{}'",
+                chain.name, chain.robot_name, robot.name
+            ))
+            .into());
+        }
+        if !scene.frame.is_empty() && scene.frame != chain.base_link {
+            return Err(CollisionError::Invalid(format!(
+                "scene '{}' is in frame '{}', but group '{}' is based at '{}'",
+                scene.name, scene.frame, chain.name, chain.base_link
+            ))
+            .into());
+        }
+        scene.validate(&format!("scene '{}'", scene.name))?;
+        let mut acm = acm;
+        acm.allow_pairs(&scene.allowed_collisions);
+        let geometry = RobotGeometry::new(robot)?;
+        // Links moved by the group's joints (links are in topological order).
+        let group_joints: Vec<usize> = chain.joints().iter().map(|j| j.robot_joint).collect();
+        let mut link_moves = vec![false; robot.links.len()];
+        for (li, link) in robot.links.iter().enumerate() {
+            if let Some(ji) = link.parent_joint {
+                link_moves[li] = group_joints.contains(&ji) || link_moves[robot.joints[ji].parent];
+            }
+        }
+        let bodies = geometry.bodies();
+        let moving: Vec<bool> = bodies.iter().map(|b| link_moves[b.link]).collect();
+        let mut self_pairs = Vec::new();
+        for i in 0..bodies.len() {
+            for j in i + 1..bodies.len() {
+                if (moving[i] || moving[j]) && !acm.is_allowed(&bodies[i].name, &bodies[j].name) {
+                    self_pairs.push((i, j));
+                }
+            }
+        }
+        let objects = scene
+            .objects
+            .iter()
+            .map(object_shape)
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut checker = Self {
+            robot: robot.clone(),
+            chain: chain.clone(),
+            geometry,
+            objects,
+            self_pairs,
+            world_pairs: Vec::new(),
+            moving,
+            static_contact: None,
+            acm,
+            motion_resolution_rad: DEFAULT_MOTION_RESOLUTION_RAD,
+        };
+        let mut static_pairs = Vec::new();
+        for (i, b) in checker.geometry.bodies().iter().enumerate() {
+            for (k, o) in checker.objects.iter().enumerate() {
+                if checker.acm.is_allowed(&b.name, &o.name) {
+                    continue;
+                }
+                if checker.moving[i] {
+                    checker.world_pairs.push((i, k));
+                } else {
+                    static_pairs.push((i, k));
+                }
+            }
+        }
+        // Fixed links against the scene: once, at any configuration.
+        let q0 = chain.mid_configuration();
+        let poses = checker.body_poses(&q0)?;
+        for (i, k) in static_pairs {
+            let (b, o) = (&checker.geometry.bodies()[i], &checker.objects[k]);
+            if parts_touch(b, &poses[i], o, &Pose::IDENTITY) {
+                tracing::warn!(
+                    link = %b.name,
+                    object = %o.name,
+                    "a fixed robot link touches a scene object: every configuration is in collision"
+                );
+                checker.static_contact = Some((b.name.clone(), o.name.clone()));
+                break;
+            }
+        }
+        Ok(checker)
+    }
+
+    /// Sets the joint-space resolution (largest joint step between checked
+    /// configurations; rad, or m for prismatic joints) of
+    /// [`StateValidator::is_motion_valid`].
+    pub fn with_motion_resolution(mut self, resolution_rad: f64) -> crate::Result<Self> {
+        if !positive(resolution_rad) {
+            return Err(CollisionError::Invalid(format!(
+                "motion resolution {resolution_rad} must be positive"
+            ))
+            .into());
+        }
+        self.motion_resolution_rad = resolution_rad;
+        Ok(self)
+    }
+
+    /// The resolution of [`StateValidator::is_motion_valid`].
+    pub fn motion_resolution_rad(&self) -> f64 {
+        self.motion_resolution_rad
+    }
+
+    /// The group.
+    pub fn chain(&self) -> &KinematicChain {
+        &self.chain
+    }
+
+    /// The allowed pairs in use (the matrix given plus the scene's).
+    pub fn acm(&self) -> &AllowedCollisionMatrix {
+        &self.acm
+    }
+
+    /// A contact of a fixed robot link with the scene, found when the
+    /// checker was built: then every configuration is invalid.
+    pub fn static_contact(&self) -> Option<&(String, String)> {
+        self.static_contact.as_ref()
+    }
+
+    /// Names of the robot links that have collision geometry, and whether each moves with the group.
+    pub fn links(&self) -> Vec<(String, bool)> {
+        self.geometry
+            .bodies()
+            .iter()
+            .zip(&self.moving)
+            .map(|(b, m)| (b.name.clone(), *m))
+            .collect()
+    }
+
+    /// Number of (link, link) and (link, object) pairs checked per configuration.
+    pub fn checked_pairs(&self) -> (usize, usize) {
+        (self.self_pairs.len(), self.world_pairs.len())
+    }
+
+    /// Body poses (base frame) for group configuration `q`.
+    fn body_poses(&self, q: &[f64]) -> crate::Result<Vec<Pose>> {
+        let mut out = vec![Pose::IDENTITY; self.geometry.bodies().len()];
+        self.body_poses_into(q, &mut out)?;
+        Ok(out)
+    }
+
+    fn body_poses_into(&self, q: &[f64], out: &mut [Pose]) -> crate::Result<()> {
+        SCRATCH.with(|s| -> crate::Result<()> {
+            let mut s = s.borrow_mut();
+            let (full, links) = &mut *s;
+            full.resize(self.robot.joints.len(), 0.0);
+            links.resize(self.robot.links.len(), Transform::IDENTITY);
+            self.chain.link_poses(&self.robot, q, full, links)?;
+            for (o, b) in out.iter_mut().zip(self.geometry.bodies()) {
+                *o = to_pose(&links[b.link]);
+            }
+            Ok(())
+        })
+    }
+
+    /// The first pair in contact at configuration `q` (link, link) or (link,
+    /// object), or `None` when `q` is collision-free. Joint limits are not
+    /// checked here (see [`is_valid`](Self::is_valid)); a malformed `q`
+    /// (wrong length, NaN) gives `Some((group name, reason))`.
+    pub fn first_contact(&self, q: &[f64]) -> Option<(String, String)> {
+        if let Some(c) = &self.static_contact {
+            return Some(c.clone());
+        }
+        let poses = match self.body_poses(q) {
+            Ok(p) => p,
+            Err(e) => return Some((self.chain.name.clone(), e.to_string())),
+        };
+        let bodies = self.geometry.bodies();
+        for &(i, k) in &self.world_pairs {
+            if parts_touch(&bodies[i], &poses[i], &self.objects[k], &Pose::IDENTITY) {
+                return Some((bodies[i].name.clone(), self.objects[k].name.clone()));
+            }
+        }
+        for &(i, j) in &self.self_pairs {
+            if parts_touch(&bodies[i], &poses[i], &bodies[j], &poses[j]) {
+                return Some((bodies[i].name.clone(), bodies[j].name.clone()));
+            }
+        }
+        None
+    }
+
+    /// All pairs in contact at `q` (for diagnostics; empty when `q` is malformed).
+    pub fn contacts(&self, q: &[f64]) -> Vec<(String, String)> {
+        let mut out: Vec<(String, String)> = self.static_contact.iter().cloned().collect();
+        let Ok(poses) = self.body_poses(q) else {
+            return out;
+        };
+        let bodies = self.geometry.bodies();
+        for &(i, k) in &self.world_pairs {
+            if parts_touch(&bodies[i], &poses[i], &self.objects[k], &Pose::IDENTITY) {
+                out.push((bodies[i].name.clone(), self.objects[k].name.clone()));
+            }
+        }
+        for &(i, j) in &self.self_pairs {
+            if parts_touch(&bodies[i], &poses[i], &bodies[j], &poses[j]) {
+                out.push((bodies[i].name.clone(), bodies[j].name.clone()));
+            }
+        }
+        out
+    }
+
+    /// Every pair in contact at `q` with its penetration depth (m): how far
+    /// the two would have to move apart. For diagnostics (slower than
+    /// [`first_contact`](Self::first_contact)); empty when `q` is malformed.
+    pub fn penetrations(&self, q: &[f64]) -> Vec<(String, String, f64)> {
+        let Ok(poses) = self.body_poses(q) else {
+            return Vec::new();
+        };
+        let bodies = self.geometry.bodies();
+        let mut out = Vec::new();
+        let fixed = self.static_contact.is_some();
+        for (i, b) in bodies.iter().enumerate() {
+            for (k, o) in self.objects.iter().enumerate() {
+                let checked = self.world_pairs.contains(&(i, k))
+                    || (fixed && !self.moving[i] && !self.acm.is_allowed(&b.name, &o.name));
+                if checked && let Some(d) = penetration(b, &poses[i], o, &Pose::IDENTITY) {
+                    out.push((b.name.clone(), o.name.clone(), d));
+                }
+            }
+        }
+        for &(i, j) in &self.self_pairs {
+            if let Some(d) = penetration(&bodies[i], &poses[i], &bodies[j], &poses[j]) {
+                out.push((bodies[i].name.clone(), bodies[j].name.clone(), d));
+            }
+        }
+        out
+    }
+
+    /// Why `q` is invalid (length, NaN, limits, contact), or `None` when it is valid.
+    pub fn fault(&self, q: &[f64]) -> Option<PathFault> {
+        if let Err(e) = arcade_core::error::check_len("configuration", self.chain.dof(), q.len())
+            .and_then(|()| arcade_core::error::check_finite("configuration", q))
+        {
+            return Some(PathFault::Malformed {
+                reason: e.to_string(),
+            });
+        }
+        for (j, &v) in self.chain.joints().iter().zip(q) {
+            if !j.limits.contains(v) {
+                return Some(PathFault::OutOfLimits {
+                    joint: j.name.clone(),
+                    value: v,
+                    lower: j.limits.lower,
+                    upper: j.limits.upper,
+                });
+            }
+        }
+        self.first_contact(q)
+            .map(|(first, second)| PathFault::Contact { first, second })
+    }
+
+    /// Whether `q` has one finite value per joint, within the limits, and is collision-free.
+    pub fn is_valid(&self, q: &[f64]) -> bool {
+        self.fault(q).is_none()
+    }
+
+    /// Checks every segment of `path` at joint-space resolution
+    /// `resolution_rad`: each segment from `a` to `b` is cut into
+    /// `n = ceil(max_k |b_k - a_k| / resolution_rad)` equal steps (so no joint
+    /// moves more than the resolution between two checked configurations; the
+    /// same number is metres for prismatic joints), and every configuration
+    /// `a + (b - a) * i / n`, `i = 0..=n`, is checked, both ends included.
+    /// Joints are interpolated linearly (continuous joints are not wrapped).
+    pub fn check_path(&self, path: &[Vec<f64>], resolution_rad: f64) -> Result<(), PathCollision> {
+        let malformed = |segment: usize, reason: String| PathCollision {
+            segment,
+            fraction: 0.0,
+            configuration: Vec::new(),
+            fault: PathFault::Malformed { reason },
+        };
+        if !positive(resolution_rad) {
+            return Err(malformed(
+                0,
+                format!("resolution {resolution_rad} must be positive"),
+            ));
+        }
+        let Some(first) = path.first() else {
+            return Err(malformed(0, "the path is empty".into()));
+        };
+        if let Some(fault) = self.fault(first) {
+            return Err(PathCollision {
+                segment: 0,
+                fraction: 0.0,
+                configuration: first.clone(),
+                fault,
+            });
+        }
+        for (s, w) in path.windows(2).enumerate() {
+            self.check_segment(&w[0], &w[1], resolution_rad, false)
+                .map_err(|(fraction, configuration, fault)| PathCollision {
+                    segment: s,
+                    fraction,
+                    configuration,
+                    fault,
+                })?;
+        }
+        Ok(())
+    }
+
+    /// Checks the segment `a -> b`; `a` itself only when `include_start`.
+    fn check_segment(
+        &self,
+        a: &[f64],
+        b: &[f64],
+        resolution: f64,
+        include_start: bool,
+    ) -> Result<(), (f64, Vec<f64>, PathFault)> {
+        if let Some(fault) = self.fault(b) {
+            return Err((1.0, b.to_vec(), fault));
+        }
+        if include_start && let Some(fault) = self.fault(a) {
+            return Err((0.0, a.to_vec(), fault));
+        }
+        let span = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (y - x).abs())
+            .fold(0.0, f64::max);
+        let n = (span / resolution).ceil().max(1.0);
+        if !(n < 1e9) {
+            return Err((
+                0.0,
+                a.to_vec(),
+                PathFault::Malformed {
+                    reason: format!("a segment of {span} needs too many steps at {resolution}"),
+                },
+            ));
+        }
+        let n = n as usize;
+        let mut q = vec![0.0; a.len()];
+        for i in 1..n {
+            let t = i as f64 / n as f64;
+            for ((o, x), y) in q.iter_mut().zip(a).zip(b) {
+                *o = x + (y - x) * t;
+            }
+            if let Some(fault) = self.fault(&q) {
+                return Err((t, q, fault));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl StateValidator for ExactChecker {
+    fn dof(&self) -> usize {
+        self.chain.dof()
+    }
+
+    fn is_valid(&self, q: &[f64]) -> bool {
+        ExactChecker::is_valid(self, q)
+    }
+
+    fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        a.len() == b.len()
+            && self
+                .check_segment(a, b, self.motion_resolution_rad, true)
+                .is_ok()
+    }
+}

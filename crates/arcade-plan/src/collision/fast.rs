@@ -1,0 +1,1925 @@
+//! The fast collision checker of the planner's inner loop: robot spheres
+//! against scene primitives and against each other, several configurations
+//! at once in SIMD lanes.
+//!
+//! # Why our own checker
+//!
+//! RRT-Connect spends almost all its time asking "is this configuration /
+//! this short edge free?". The exact checker (parry3d, in the sibling
+//! modules) answers with general shape-vs-shape queries, a few microseconds
+//! each. This checker answers in well under a microsecond, the way VAMP does:
+//! each link is a set of spheres ([`super::spheres`]) that covers its
+//! collision geometry, so a sphere test that finds no contact proves the exact
+//! geometry free too (**conservative**: it never misses a collision the exact
+//! checker finds; it may report a few that are not there). The planner uses
+//! this checker in its loop and re-validates the final path with the exact
+//! one. The criterion bench `benches/collision.rs` measures both side by side.
+//!
+//! # How
+//!
+//! - **Kinematics** specialised for the chain: at construction the chain's
+//!   fixed and held joints are folded into one constant transform per
+//!   variable, and every link's spheres are moved into the frame of the
+//!   variable that carries them. Forward kinematics is then one constant
+//!   transform and one elementary rotation (about a principal axis where the
+//!   URDF has one) or translation per variable, in `f32`, with a polynomial
+//!   `sin`/`cos`, allocating nothing, and fused with the tests: the links of
+//!   variable `k` are tested as soon as its frame is known, and a sphere's
+//!   world position is computed only when its link's bounding sphere touches
+//!   something.
+//! - **Tests**: closed-form sphere-vs-oriented-box, sphere-vs-oriented capped
+//!   cylinder and sphere-vs-sphere. A hierarchy per link: its bounding sphere
+//!   against the obstacle's bounding sphere, then against the obstacle, then
+//!   clusters of up to 8 neighbouring spheres (slabs along the link's longest
+//!   extent), then the spheres. Obstacles a link can never reach (beyond the
+//!   sum of the chain offsets from the first variable's origin) are dropped
+//!   at construction. Scene meshes are replaced by the oriented box of their
+//!   vertices (the mesh lies inside it). Lane results are bit masks (one
+//!   compare + move-mask under AVX2 / AVX-512).
+//! - **Fixed links** (those no variable moves, e.g. `base_link`, and the
+//!   torso when the group holds it) are not spheres at all: their URDF
+//!   primitives, placed in the base frame once, join the obstacles, so moving
+//!   spheres are tested against the exact box / cylinder / sphere (tighter
+//!   than spheres on both sides). Fixed mesh geometry joins as its spheres.
+//!   Fixed links against the scene are checked once, at construction
+//!   ([`FastChecker::fixed_collisions`]); a collision there makes every
+//!   configuration invalid.
+//! - **Self-collision**: every pair of links that can move relative to each
+//!   other and is not in the allowed-collision list (the caller's list, e.g.
+//!   [`super::AllowedCollisionMatrix`], plus the scene's
+//!   `allowed_collisions`): bounding spheres, then cluster against bounding
+//!   sphere, cluster pairs, sphere pairs. Pairs that cannot move relative to each other (both fixed, or
+//!   carried by the same variable) are never checked: their state is the same
+//!   for every configuration.
+//! - **SIMD across configurations**: one generic kernel over `L` lanes
+//!   (`[f32; L]` arrays the compiler vectorises) compiled four ways: `L = 1`
+//!   (scalar, [`StateValidator::is_valid`]), `L = 8` portable, `L = 8` under
+//!   AVX2+FMA and `L = 16` under AVX-512F, chosen at run time with
+//!   `is_x86_feature_detected!`. Every kernel evaluates the same arithmetic
+//!   per lane (no FMA contraction), and a lane's answer never depends on the
+//!   other lanes, so all kernels give identical answers (tested).
+//! - **Raked edge check** ([`StateValidator::is_motion_valid`]): the segment
+//!   `a -> b` is cut into `n = ceil(max_k |b_k - a_k| / resolution)` steps
+//!   (default resolution 0.05 rad, [`DEFAULT_RESOLUTION_RAD`]; both ends
+//!   included) and the `n + 1` points are dealt to the lanes so that each
+//!   round tests points spread along the whole edge: a collision anywhere is
+//!   found in the first rounds.
+//!
+//! # Numerics
+//!
+//! Joint values are reduced to `[-pi, pi]` in `f64`, then everything is `f32`.
+//! Round-off (about `1e-6` m on a 1 m arm) is covered by inflating every
+//! robot sphere by [`FastOptions::padding_m`] (default 0.1 mm). A
+//! configuration with a non-finite value, or a value beyond `+-1e4`, is
+//! reported invalid; the wrong length is invalid too. Joint limits are the
+//! planner's business, not this checker's.
+
+use std::cell::RefCell;
+use std::collections::HashSet;
+
+use arcade_core::robot::{Geometry, JointKind};
+use arcade_core::scene::{Scene, SceneShape};
+use arcade_core::transform::Transform;
+use arcade_core::{KinematicChain, Robot};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use thiserror::Error;
+
+use super::spheres::{Sphere, SphereError, SphereModel, bounding_sphere};
+use crate::validity::StateValidator;
+
+/// Most chain variables the checker supports.
+pub const MAX_DOF: usize = 16;
+/// Most moving links (links with collision geometry that a variable moves).
+pub const MAX_MOVING_LINKS: usize = 64;
+/// Default edge resolution: the largest joint step between checked points (rad, or m for prismatic joints).
+pub const DEFAULT_RESOLUTION_RAD: f64 = 0.05;
+/// Default inflation of every robot sphere against `f32` round-off (m).
+pub const DEFAULT_PADDING_M: f64 = 1e-4;
+/// Joint values beyond this magnitude are treated as invalid.
+pub const MAX_ABS_JOINT_VALUE: f64 = 1e4;
+
+/// Errors of building or querying the fast checker.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum FastError {
+    /// Sphere-model generation failed.
+    #[error(transparent)]
+    Spheres(#[from] SphereError),
+    /// Kinematics failed.
+    #[error(transparent)]
+    Kinematics(#[from] arcade_core::Error),
+    /// The chain has more variables than [`MAX_DOF`].
+    #[error("chain '{group}' has {dof} variables; the fast checker supports at most {max}")]
+    TooManyJoints {
+        /// Group name.
+        group: String,
+        /// Its variables.
+        dof: usize,
+        /// The maximum.
+        max: usize,
+    },
+    /// More moving links than [`MAX_MOVING_LINKS`].
+    #[error("{count} moving links with geometry; the fast checker supports at most {max}")]
+    TooManyLinks {
+        /// Moving links with geometry.
+        count: usize,
+        /// The maximum.
+        max: usize,
+    },
+    /// The sphere model does not belong to the robot.
+    #[error("sphere model has {model} links but robot '{robot}' has {links}")]
+    ModelMismatch {
+        /// Robot name.
+        robot: String,
+        /// Links in the model.
+        model: usize,
+        /// Links of the robot.
+        links: usize,
+    },
+    /// The scene is given in another frame than the chain's base.
+    #[error("scene frame '{scene_frame}' is not the chain's base link '{base_link}'")]
+    FrameMismatch {
+        /// The scene's frame.
+        scene_frame: String,
+        /// The chain's base link.
+        base_link: String,
+    },
+    /// A scene object has a bad pose or size.
+    #[error("invalid scene object '{object}': {reason}")]
+    InvalidObstacle {
+        /// Object name.
+        object: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// An option is out of range.
+    #[error("invalid option {name} = {value}: {reason}")]
+    InvalidOption {
+        /// Option name.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is wrong.
+        reason: &'static str,
+    },
+    /// Array lengths do not fit.
+    #[error("{what}: expected {expected} values, found {found}")]
+    DimensionMismatch {
+        /// What was passed.
+        what: &'static str,
+        /// Expected length.
+        expected: usize,
+        /// Actual length.
+        found: usize,
+    },
+    /// The kernel needs CPU features this machine lacks.
+    #[error("kernel {kernel:?} is not available on this CPU")]
+    KernelUnavailable {
+        /// The kernel asked for.
+        kernel: Kernel,
+    },
+}
+
+/// A compiled variant of the checking kernel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Kernel {
+    /// One configuration at a time.
+    Scalar,
+    /// 8 lanes as plain arrays, compiled for the baseline CPU.
+    Portable,
+    /// 8 lanes compiled with AVX2 and FMA.
+    Avx2,
+    /// 16 lanes compiled with AVX-512F.
+    Avx512,
+}
+
+impl Kernel {
+    /// Configurations per call.
+    pub fn lanes(self) -> usize {
+        match self {
+            Kernel::Scalar => 1,
+            Kernel::Portable | Kernel::Avx2 => 8,
+            Kernel::Avx512 => 16,
+        }
+    }
+
+    /// Whether this CPU can run the kernel.
+    pub fn is_available(self) -> bool {
+        match self {
+            Kernel::Scalar | Kernel::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx2 => is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma"),
+            #[cfg(target_arch = "x86_64")]
+            Kernel::Avx512 => is_x86_feature_detected!("avx512f"),
+            #[cfg(not(target_arch = "x86_64"))]
+            Kernel::Avx2 | Kernel::Avx512 => false,
+        }
+    }
+
+    /// The widest available multi-lane kernel.
+    pub fn best() -> Kernel {
+        [Kernel::Avx512, Kernel::Avx2]
+            .into_iter()
+            .find(|k| k.is_available())
+            .unwrap_or(Kernel::Portable)
+    }
+
+    /// All kernels this CPU can run.
+    pub fn available() -> Vec<Kernel> {
+        [
+            Kernel::Scalar,
+            Kernel::Portable,
+            Kernel::Avx2,
+            Kernel::Avx512,
+        ]
+        .into_iter()
+        .filter(|k| k.is_available())
+        .collect()
+    }
+}
+
+/// Options of the fast checker.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FastOptions {
+    /// Edge resolution: largest joint step between checked points of a motion (rad; m for prismatic joints).
+    pub resolution_rad: f64,
+    /// Inflation of every robot sphere against `f32` round-off (m).
+    pub padding_m: f64,
+    /// Multi-lane kernel for batches and motions (`None`: [`Kernel::best`]).
+    pub kernel: Option<Kernel>,
+}
+
+impl Default for FastOptions {
+    fn default() -> Self {
+        Self {
+            resolution_rad: DEFAULT_RESOLUTION_RAD,
+            padding_m: DEFAULT_PADDING_M,
+            kernel: None,
+        }
+    }
+}
+
+/// What a link was found touching ([`FastChecker::collisions`]).
+#[derive(Clone, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct Contact {
+    /// The moving link.
+    pub link: String,
+    /// A scene object, a fixed link or another moving link.
+    pub other: String,
+}
+
+/// Elementary motion of a variable (in its child frame).
+#[derive(Clone, Copy, Debug)]
+enum Motion {
+    /// Rotation about +x, +y or +z (0, 1, 2) by `sign * q`.
+    Principal { axis: u8, sign: f32 },
+    /// Rotation about a unit axis.
+    Axis([f32; 3]),
+    /// Translation along a unit axis.
+    Prismatic([f32; 3]),
+}
+
+#[derive(Clone, Copy, Debug)]
+struct Var {
+    /// `previous_frame_from_joint`, rotation row-major.
+    rot: [f32; 9],
+    trans: [f32; 3],
+    rot_is_identity: bool,
+    motion: Motion,
+    /// Whether the value is an angle (reduced to [-pi, pi]).
+    angular: bool,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct BoxObs {
+    c: [f32; 3],
+    /// Rows: the box axes in the base frame.
+    rt: [f32; 9],
+    h: [f32; 3],
+    /// Radius of the bounding sphere (about `c`).
+    br: f32,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct CylObs {
+    c: [f32; 3],
+    u: [f32; 3],
+    r: f32,
+    hl: f32,
+    /// Radius of the bounding sphere (about `c`).
+    br: f32,
+}
+
+#[derive(Clone, Copy, Debug)]
+struct SphObs {
+    c: [f32; 3],
+    r: f32,
+}
+
+#[derive(Clone, Debug)]
+struct MovingLink {
+    name: String,
+    var: usize,
+    /// Bounding sphere in the variable frame (padded).
+    bound: [f32; 4],
+    spheres: std::ops::Range<usize>,
+    clusters: std::ops::Range<usize>,
+    boxes: Vec<u32>,
+    cyls: Vec<u32>,
+    sphs: Vec<u32>,
+    /// Earlier moving links (other variable) to test against.
+    partners: Vec<u32>,
+}
+
+/// The fast sphere-based collision checker for one chain, robot and scene.
+///
+/// Build it once per scene; it is `Sync` and allocation-free per query
+/// (scratch lives in a thread-local buffer that grows on first use).
+#[derive(Clone, Debug)]
+pub struct FastChecker {
+    dof: usize,
+    vars: Vec<Var>,
+    links: Vec<MovingLink>,
+    /// Link ranges per variable.
+    var_links: Vec<std::ops::Range<usize>>,
+    /// Moving spheres in their variable's frame: x, y, z, padded r.
+    spheres: Vec<[f32; 4]>,
+    clusters: Vec<Cluster>,
+    boxes: Vec<BoxObs>,
+    cyls: Vec<CylObs>,
+    sphs: Vec<SphObs>,
+    box_names: Vec<String>,
+    cyl_names: Vec<String>,
+    sph_names: Vec<String>,
+    fixed_collisions: Vec<Contact>,
+    resolution: f64,
+    kernel: Kernel,
+    scratch_len: usize,
+}
+
+fn to_f32_rot(r: &Matrix3<f64>) -> [f32; 9] {
+    let mut o = [0.0f32; 9];
+    for i in 0..3 {
+        for j in 0..3 {
+            o[i * 3 + j] = r[(i, j)] as f32;
+        }
+    }
+    o
+}
+
+fn v3(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn dist2_f64(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
+    (a - b).norm_squared()
+}
+
+/// A primitive in the base frame (f64), before conversion.
+enum Prim {
+    Box { pose: Transform, h: [f64; 3] },
+    Cyl { pose: Transform, r: f64, hl: f64 },
+    Sph { c: Vector3<f64>, r: f64 },
+}
+
+impl Prim {
+    /// Centre and radius of a sphere containing the primitive.
+    fn bounding_sphere(&self) -> (Vector3<f64>, f64) {
+        match self {
+            Prim::Box { pose, h } => (pose.trans, Vector3::from(*h).norm()),
+            Prim::Cyl { pose, r, hl } => (pose.trans, r.hypot(*hl)),
+            Prim::Sph { c, r } => (*c, *r),
+        }
+    }
+
+    /// Closed-form sphere test in f64 (construction-time checks).
+    fn hits_sphere(&self, c: &Vector3<f64>, r: f64) -> bool {
+        match self {
+            Prim::Box { pose, h } => {
+                let l = pose.rot.transpose() * (c - pose.trans);
+                let e = |x: f64, hh: f64| (x.abs() - hh).max(0.0);
+                let (ex, ey, ez) = (e(l.x, h[0]), e(l.y, h[1]), e(l.z, h[2]));
+                ex * ex + ey * ey + ez * ez <= r * r
+            }
+            Prim::Cyl { pose, r: cr, hl } => {
+                let l = pose.rot.transpose() * (c - pose.trans);
+                let er = (l.x.hypot(l.y) - cr).max(0.0);
+                let ea = (l.z.abs() - hl).max(0.0);
+                er * er + ea * ea <= r * r
+            }
+            Prim::Sph { c: sc, r: sr } => dist2_f64(c, sc) <= (r + sr) * (r + sr),
+        }
+    }
+}
+
+fn scene_prim(obj: &arcade_core::scene::SceneObject) -> Result<Prim, FastError> {
+    let bad = |reason: String| FastError::InvalidObstacle {
+        object: obj.name.clone(),
+        reason,
+    };
+    let [w, x, y, z] = obj.orientation_wxyz;
+    let qn = (w * w + x * x + y * y + z * z).sqrt();
+    if !qn.is_finite() || qn < 1e-9 {
+        return Err(bad(format!(
+            "orientation {:?} is not a rotation",
+            obj.orientation_wxyz
+        )));
+    }
+    if obj.position.iter().any(|v| !v.is_finite()) {
+        return Err(bad(format!("non-finite position {:?}", obj.position)));
+    }
+    let rot = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(w, x, y, z))
+        .to_rotation_matrix()
+        .into_inner();
+    let pose = Transform {
+        rot,
+        trans: Vector3::from(obj.position),
+    };
+    let nonneg = |what: &str, v: f64| {
+        if v.is_finite() && v >= 0.0 {
+            Ok(v)
+        } else {
+            Err(bad(format!("{what} = {v}")))
+        }
+    };
+    Ok(match &obj.shape {
+        SceneShape::Box { size } => Prim::Box {
+            pose,
+            h: [
+                0.5 * nonneg("size x", size[0])?,
+                0.5 * nonneg("size y", size[1])?,
+                0.5 * nonneg("size z", size[2])?,
+            ],
+        },
+        SceneShape::Cylinder { radius, length } => Prim::Cyl {
+            pose,
+            r: nonneg("radius", *radius)?,
+            hl: 0.5 * nonneg("length", *length)?,
+        },
+        SceneShape::Sphere { radius } => Prim::Sph {
+            c: pose.trans,
+            r: nonneg("radius", *radius)?,
+        },
+        SceneShape::Mesh { vertices, .. } => {
+            if vertices.is_empty() {
+                return Err(bad("mesh without vertices".to_owned()));
+            }
+            let mut lo = Vector3::repeat(f64::INFINITY);
+            let mut hi = Vector3::repeat(f64::NEG_INFINITY);
+            for v in vertices {
+                let p = Vector3::from(*v);
+                if !p.iter().all(|c| c.is_finite()) {
+                    return Err(bad(format!("non-finite mesh vertex {v:?}")));
+                }
+                lo = lo.inf(&p);
+                hi = hi.sup(&p);
+            }
+            let centre = 0.5 * (lo + hi);
+            let h = 0.5 * (hi - lo);
+            Prim::Box {
+                pose: Transform {
+                    rot,
+                    trans: pose.transform_point(&centre),
+                },
+                h: [h.x, h.y, h.z],
+            }
+        }
+    })
+}
+
+/// The exact primitives of a fixed link's shape (None: use its spheres).
+fn link_prims(world_from_link: &Transform, shape: &arcade_core::robot::Shape) -> Option<Vec<Prim>> {
+    let pose = world_from_link.mul(&shape.origin);
+    match shape.geometry {
+        Geometry::Box { size } => Some(vec![Prim::Box {
+            pose,
+            h: [0.5 * size[0], 0.5 * size[1], 0.5 * size[2]],
+        }]),
+        Geometry::Cylinder { radius, length } => Some(vec![Prim::Cyl {
+            pose,
+            r: radius,
+            hl: 0.5 * length,
+        }]),
+        Geometry::Sphere { radius } => Some(vec![Prim::Sph {
+            c: pose.trans,
+            r: radius,
+        }]),
+        Geometry::Capsule { radius, length } => {
+            let axis = pose.rot.column(2).into_owned();
+            Some(vec![
+                Prim::Cyl {
+                    pose,
+                    r: radius,
+                    hl: 0.5 * length,
+                },
+                Prim::Sph {
+                    c: pose.trans + axis * (0.5 * length),
+                    r: radius,
+                },
+                Prim::Sph {
+                    c: pose.trans - axis * (0.5 * length),
+                    r: radius,
+                },
+            ])
+        }
+        Geometry::Mesh { .. } => None,
+    }
+}
+
+fn principal(axis: &Vector3<f64>) -> Option<(u8, f32)> {
+    for k in 0..3u8 {
+        for s in [1.0f64, -1.0] {
+            let mut e = Vector3::zeros();
+            e[k as usize] = s;
+            if (axis - e).norm() < 1e-12 {
+                return Some((k, s as f32));
+            }
+        }
+    }
+    None
+}
+
+impl FastChecker {
+    /// Builds the checker for `chain` of `robot` (spheres from `model`)
+    /// against every object of `scene` (filter the scene first to leave
+    /// objects out). `allowed` lists pairs that are never checked: two link
+    /// names, or a link and a scene object; the scene's own
+    /// `allowed_collisions` are added to it. Names that are neither are
+    /// ignored (logged at debug level).
+    pub fn new(
+        robot: &Robot,
+        chain: &KinematicChain,
+        model: &SphereModel,
+        scene: &Scene,
+        allowed: &[(String, String)],
+        options: &FastOptions,
+    ) -> Result<Self, FastError> {
+        if !(options.resolution_rad > 0.0) || !options.resolution_rad.is_finite() {
+            return Err(FastError::InvalidOption {
+                name: "resolution_rad",
+                value: options.resolution_rad,
+                reason: "must be positive and finite",
+            });
+        }
+        if !(options.padding_m >= 0.0) || !options.padding_m.is_finite() {
+            return Err(FastError::InvalidOption {
+                name: "padding_m",
+                value: options.padding_m,
+                reason: "must be non-negative and finite",
+            });
+        }
+        let kernel = options.kernel.unwrap_or_else(Kernel::best);
+        if !kernel.is_available() {
+            return Err(FastError::KernelUnavailable { kernel });
+        }
+        if model.links.len() != robot.links.len() {
+            return Err(FastError::ModelMismatch {
+                robot: robot.name.clone(),
+                model: model.links.len(),
+                links: robot.links.len(),
+            });
+        }
+        if !scene.frame.is_empty() && scene.frame != chain.base_link {
+            return Err(FastError::FrameMismatch {
+                scene_frame: scene.frame.clone(),
+                base_link: chain.base_link.clone(),
+            });
+        }
+        let dof = chain.dof();
+        if dof > MAX_DOF {
+            return Err(FastError::TooManyJoints {
+                group: chain.name.clone(),
+                dof,
+                max: MAX_DOF,
+            });
+        }
+        let pad = options.padding_m;
+        let allowed_set: HashSet<(&str, &str)> = allowed
+            .iter()
+            .map(|(a, b)| (a.as_str(), b.as_str()))
+            .chain(
+                scene
+                    .allowed_collisions
+                    .iter()
+                    .map(|[a, b]| (a.as_str(), b.as_str())),
+            )
+            .flat_map(|(a, b)| [(a, b), (b, a)])
+            .collect();
+        for (a, b) in allowed {
+            for n in [a, b] {
+                if robot.link_index(n).is_err() && !scene.objects.iter().any(|o| &o.name == n) {
+                    tracing::debug!("allowed-collision entry names unknown '{n}'; ignored");
+                }
+            }
+        }
+        let is_allowed = |a: &str, b: &str| allowed_set.contains(&(a, b));
+
+        // Link poses at q = 0 in the base frame.
+        let mut full = vec![0.0; robot.joints.len()];
+        let mut poses0 = vec![Transform::IDENTITY; robot.links.len()];
+        chain.link_poses(robot, &vec![0.0; dof], &mut full, &mut poses0)?;
+        let var_of_joint = |ji: usize| chain.joints().iter().position(|j| j.robot_joint == ji);
+        // Nearest variable carrying each link.
+        let link_var: Vec<Option<usize>> = (0..robot.links.len())
+            .map(|mut l| {
+                while let Some(ji) = robot.links.get(l).and_then(|x| x.parent_joint) {
+                    if let Some(k) = var_of_joint(ji) {
+                        return Some(k);
+                    }
+                    l = robot.joints[ji].parent;
+                }
+                None
+            })
+            .collect();
+        let var_frame0: Vec<Transform> = chain
+            .joints()
+            .iter()
+            .map(|j| poses0[robot.joints[j.robot_joint].child])
+            .collect();
+        let mut vars = Vec::with_capacity(dof);
+        // Per variable: offset from the previous variable's frame, prismatic travel.
+        let mut vars_f64: Vec<(Vector3<f64>, f64)> = Vec::with_capacity(dof);
+        for (k, j) in chain.joints().iter().enumerate() {
+            let prev = if k == 0 {
+                Transform::IDENTITY
+            } else {
+                var_frame0[k - 1]
+            };
+            let pre = prev.inverse().mul(&var_frame0[k]);
+            let axis = j.axis.normalize();
+            let motion = match j.kind {
+                JointKind::Prismatic => Motion::Prismatic(v3(&axis)),
+                _ => match principal(&axis) {
+                    Some((a, s)) => Motion::Principal { axis: a, sign: s },
+                    None => Motion::Axis(v3(&axis)),
+                },
+            };
+            let travel = if j.kind == JointKind::Prismatic {
+                j.limits.lower.abs().max(j.limits.upper.abs())
+            } else {
+                0.0
+            };
+            vars_f64.push((
+                pre.trans,
+                if travel.is_finite() {
+                    travel
+                } else {
+                    f64::INFINITY
+                },
+            ));
+            let rot = to_f32_rot(&pre.rot);
+            let ident = rot == to_f32_rot(&Matrix3::identity());
+            vars.push(Var {
+                rot,
+                trans: v3(&pre.trans),
+                rot_is_identity: ident,
+                motion,
+                angular: j.kind != JointKind::Prismatic,
+            });
+        }
+
+        // Obstacles: scene objects, then fixed links.
+        let mut prims: Vec<(Prim, String, Option<usize>)> = Vec::new();
+        for obj in &scene.objects {
+            prims.push((scene_prim(obj)?, obj.name.clone(), None));
+        }
+        let n_scene = prims.len();
+        let mut fixed_collisions = Vec::new();
+        for (li, link) in robot.links.iter().enumerate() {
+            if link_var[li].is_some() || link.collision.is_empty() {
+                continue;
+            }
+            let pose = poses0[li];
+            // Fixed link vs scene: its spheres against each scene object.
+            for (p, name, _) in prims.iter().take(n_scene) {
+                let hit = model.links[li].spheres.iter().any(|s| {
+                    let c = pose.transform_point(&Vector3::from(s.center));
+                    p.hits_sphere(&c, s.radius)
+                });
+                if hit && !is_allowed(&link.name, name) {
+                    fixed_collisions.push(Contact {
+                        link: link.name.clone(),
+                        other: name.clone(),
+                    });
+                }
+            }
+            let mut mesh = false;
+            for shape in &link.collision {
+                match link_prims(&pose, shape) {
+                    Some(ps) => {
+                        for p in ps {
+                            prims.push((p, link.name.clone(), Some(li)));
+                        }
+                    }
+                    None => mesh = true,
+                }
+            }
+            if mesh {
+                // Mesh shapes of fixed links: all the link's spheres (covering its primitives too).
+                for s in &model.links[li].spheres {
+                    let c = pose.transform_point(&Vector3::from(s.center));
+                    prims.push((Prim::Sph { c, r: s.radius }, link.name.clone(), Some(li)));
+                }
+            }
+        }
+        let mut boxes = Vec::new();
+        let mut cyls = Vec::new();
+        let mut sphs = Vec::new();
+        let (mut box_names, mut cyl_names, mut sph_names) = (Vec::new(), Vec::new(), Vec::new());
+        // Per prim: (kind, index).
+        let mut prim_index = Vec::with_capacity(prims.len());
+        for (p, name, _) in &prims {
+            match p {
+                Prim::Box { pose, h } => {
+                    prim_index.push((0u8, boxes.len() as u32));
+                    boxes.push(BoxObs {
+                        c: v3(&pose.trans),
+                        rt: to_f32_rot(&pose.rot.transpose()),
+                        h: [h[0] as f32, h[1] as f32, h[2] as f32],
+                        br: ((h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt() * (1.0 + 1e-6) + 1e-5)
+                            as f32,
+                    });
+                    box_names.push(name.clone());
+                }
+                Prim::Cyl { pose, r, hl } => {
+                    prim_index.push((1, cyls.len() as u32));
+                    cyls.push(CylObs {
+                        c: v3(&pose.trans),
+                        u: v3(&pose.rot.column(2).into_owned()),
+                        r: *r as f32,
+                        hl: *hl as f32,
+                        br: ((r * r + hl * hl).sqrt() * (1.0 + 1e-6) + 1e-5) as f32,
+                    });
+                    cyl_names.push(name.clone());
+                }
+                Prim::Sph { c, r } => {
+                    prim_index.push((2, sphs.len() as u32));
+                    sphs.push(SphObs {
+                        c: v3(c),
+                        r: *r as f32,
+                    });
+                    sph_names.push(name.clone());
+                }
+            }
+        }
+
+        // Reach of each variable's frame origin from the first variable's
+        // origin: the sum of the offsets between variables, plus the travel of
+        // prismatic variables (unbounded ones: no pruning).
+        let origin0 = vars_f64.first().map_or(Vector3::zeros(), |(t, _)| *t);
+        let mut reach_before = Vec::with_capacity(dof);
+        let mut acc = 0.0f64;
+        for (k, (t, travel)) in vars_f64.iter().enumerate() {
+            if k > 0 {
+                acc += t.norm();
+            }
+            acc += travel;
+            reach_before.push(acc);
+        }
+
+        // Moving links, ordered by variable.
+        let mut order: Vec<usize> = (0..robot.links.len())
+            .filter(|&li| link_var[li].is_some() && !model.links[li].spheres.is_empty())
+            .collect();
+        if order.len() > MAX_MOVING_LINKS {
+            return Err(FastError::TooManyLinks {
+                count: order.len(),
+                max: MAX_MOVING_LINKS,
+            });
+        }
+        order.sort_by_key(|&li| link_var[li]);
+        let mut spheres = Vec::new();
+        let mut clusters = Vec::new();
+        let mut links: Vec<MovingLink> = Vec::with_capacity(order.len());
+        for &li in &order {
+            let Some(k) = link_var[li] else { continue };
+            let var_from_link = var_frame0[k].inverse().mul(&poses0[li]);
+            let mut local: Vec<Sphere> = model.links[li]
+                .spheres
+                .iter()
+                .map(|s| {
+                    let c = var_from_link.transform_point(&Vector3::from(s.center));
+                    Sphere {
+                        center: [c.x, c.y, c.z],
+                        radius: s.radius,
+                    }
+                })
+                .collect();
+            let Some(b) = bounding_sphere(&local) else {
+                continue;
+            };
+            // Clusters: slabs of CLUSTER_SIZE spheres along the link's longest extent.
+            let extent = |k: usize| {
+                let lo = local
+                    .iter()
+                    .map(|s| s.center[k])
+                    .fold(f64::INFINITY, f64::min);
+                let hi = local
+                    .iter()
+                    .map(|s| s.center[k])
+                    .fold(f64::NEG_INFINITY, f64::max);
+                hi - lo
+            };
+            let axis = (0..3)
+                .max_by(|&x, &y| extent(x).total_cmp(&extent(y)))
+                .unwrap_or(0);
+            local.sort_by(|x, y| x.center[axis].total_cmp(&y.center[axis]));
+            let start = spheres.len();
+            let cstart = clusters.len();
+            for group in local.chunks(CLUSTER_SIZE) {
+                let Some(cb) = bounding_sphere(group) else {
+                    continue;
+                };
+                let s0 = spheres.len();
+                for s in group {
+                    spheres.push([
+                        s.center[0] as f32,
+                        s.center[1] as f32,
+                        s.center[2] as f32,
+                        (s.radius + pad) as f32,
+                    ]);
+                }
+                clusters.push(Cluster {
+                    bound: [
+                        cb.center[0] as f32,
+                        cb.center[1] as f32,
+                        cb.center[2] as f32,
+                        (cb.radius + 2.0 * pad + 1e-5) as f32,
+                    ],
+                    spheres: s0..spheres.len(),
+                });
+            }
+            let name = robot.links[li].name.clone();
+            // Reach: the link's bound stays within `reach` of the first
+            // variable's origin (triangle inequality along the chain), so
+            // obstacles beyond it are never tested.
+            let reach = reach_before[k] + Vector3::from(b.center).norm() + b.radius + 1e-3;
+            let (mut lb, mut lc, mut ls) = (Vec::new(), Vec::new(), Vec::new());
+            for ((prim, oname, owner), &(kind, idx)) in prims.iter().zip(&prim_index) {
+                if is_allowed(&name, oname) {
+                    continue;
+                }
+                let (pc, pr) = prim.bounding_sphere();
+                if (pc - origin0).norm() - pr > reach {
+                    continue;
+                }
+                if owner.is_some_and(|o| o == li) {
+                    continue;
+                }
+                match kind {
+                    0 => lb.push(idx),
+                    1 => lc.push(idx),
+                    _ => ls.push(idx),
+                }
+            }
+            let partners = links
+                .iter()
+                .enumerate()
+                .filter(|(_, other)| other.var != k && !is_allowed(&name, &other.name))
+                .map(|(i, _)| i as u32)
+                .collect();
+            links.push(MovingLink {
+                name,
+                var: k,
+                bound: [
+                    b.center[0] as f32,
+                    b.center[1] as f32,
+                    b.center[2] as f32,
+                    // Twice the padding: the bound also absorbs the rounding of the sphere centres.
+                    (b.radius + 2.0 * pad + 1e-5) as f32,
+                ],
+                spheres: start..spheres.len(),
+                clusters: cstart..clusters.len(),
+                boxes: lb,
+                cyls: lc,
+                sphs: ls,
+                partners,
+            });
+        }
+        let mut var_links = vec![0..0; dof];
+        for (k, range) in var_links.iter_mut().enumerate() {
+            let s = links.iter().position(|l| l.var == k).unwrap_or(links.len());
+            let e = links.iter().rposition(|l| l.var == k).map_or(s, |e| e + 1);
+            *range = s..e;
+        }
+        let scratch_len = 12 * dof + 3 * spheres.len() + 3 * clusters.len() + 3 * links.len();
+        Ok(Self {
+            dof,
+            vars,
+            links,
+            var_links,
+            spheres,
+            clusters,
+            boxes,
+            cyls,
+            sphs,
+            box_names,
+            cyl_names,
+            sph_names,
+            fixed_collisions,
+            resolution: options.resolution_rad,
+            kernel,
+            scratch_len,
+        })
+    }
+
+    /// The multi-lane kernel used by [`Self::check_batch`] and motions.
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// The edge resolution (rad).
+    pub fn resolution_rad(&self) -> f64 {
+        self.resolution
+    }
+
+    /// Number of moving-link spheres.
+    pub fn moving_sphere_count(&self) -> usize {
+        self.spheres.len()
+    }
+
+    /// Number of obstacle primitives (scene objects and fixed-link shapes).
+    pub fn obstacle_count(&self) -> usize {
+        self.boxes.len() + self.cyls.len() + self.sphs.len()
+    }
+
+    /// Number of (moving link, obstacle primitive) pairs tested per
+    /// configuration (after the allowed list and reach pruning).
+    pub fn link_obstacle_pair_count(&self) -> usize {
+        self.links
+            .iter()
+            .map(|l| l.boxes.len() + l.cyls.len() + l.sphs.len())
+            .sum()
+    }
+
+    /// Number of self-collision link pairs checked.
+    pub fn self_pair_count(&self) -> usize {
+        self.links.iter().map(|l| l.partners.len()).sum()
+    }
+
+    /// Fixed links found touching scene objects at construction (if any,
+    /// every configuration is invalid).
+    pub fn fixed_collisions(&self) -> &[Contact] {
+        &self.fixed_collisions
+    }
+
+    /// Whether each configuration of `qs` (`out.len()` rows of
+    /// [`StateValidator::dof`] values) is collision-free, with the
+    /// checker's multi-lane kernel.
+    pub fn check_batch(&self, qs: &[f64], out: &mut [bool]) -> Result<(), FastError> {
+        self.check_batch_with(self.kernel, qs, out)
+    }
+
+    /// [`Self::check_batch`] with a chosen kernel.
+    pub fn check_batch_with(
+        &self,
+        kernel: Kernel,
+        qs: &[f64],
+        out: &mut [bool],
+    ) -> Result<(), FastError> {
+        if !kernel.is_available() {
+            return Err(FastError::KernelUnavailable { kernel });
+        }
+        if qs.len() != out.len() * self.dof {
+            return Err(FastError::DimensionMismatch {
+                what: "batch of configurations (out.len() * dof)",
+                expected: out.len() * self.dof,
+                found: qs.len(),
+            });
+        }
+        let dof = self.dof;
+        let lanes = kernel.lanes();
+        for (ci, chunk) in out.chunks_mut(lanes).enumerate() {
+            let base = ci * lanes * dof;
+            let get = |lane: usize| -> Option<&[f64]> {
+                (lane < chunk.len()).then(|| &qs[base + lane * dof..base + (lane + 1) * dof])
+            };
+            let hit = self.run_kernel(kernel, &get, false);
+            for (l, o) in chunk.iter_mut().enumerate() {
+                *o = hit & (1u32 << l) == 0;
+            }
+        }
+        Ok(())
+    }
+
+    /// Every (moving link, other) contact at `q`, for diagnostics and for
+    /// building allowed-collision lists (scalar, allocates).
+    pub fn collisions(&self, q: &[f64]) -> Result<Vec<Contact>, FastError> {
+        if q.len() != self.dof {
+            return Err(FastError::DimensionMismatch {
+                what: "configuration",
+                expected: self.dof,
+                found: q.len(),
+            });
+        }
+        let mut lanes = [[0.0f64; 16]; MAX_DOF];
+        let mut hit = 0u32;
+        if !fill_lane(&mut lanes, 0, Some(q)) {
+            return Ok(vec![Contact {
+                link: String::new(),
+                other: "non-finite configuration".to_owned(),
+            }]);
+        }
+        let mut report = Vec::new();
+        let mut scratch = vec![[0.0f32; 1]; self.scratch_len];
+        self.run::<1, true, 0>(&lanes, &mut hit, false, &mut scratch, &mut report);
+        let mut out: Vec<Contact> = report
+            .into_iter()
+            .map(|(li, other)| Contact {
+                link: self.links[li].name.clone(),
+                other,
+            })
+            .collect();
+        out.sort();
+        out.dedup();
+        out.extend(self.fixed_collisions.iter().cloned());
+        Ok(out)
+    }
+
+    /// Runs one call of `kernel` on the configurations `get(lane)` (None: unused lane).
+    /// Returns a bit mask: bit `l` set when lane `l` is in collision (unused lanes: set).
+    /// With `any`, only "no lane collides" (no bit of a used lane set) is exact.
+    fn run_kernel<'a>(
+        &self,
+        kernel: Kernel,
+        get: &dyn Fn(usize) -> Option<&'a [f64]>,
+        any: bool,
+    ) -> u32 {
+        let lanes = kernel.lanes();
+        let mut q = [[0.0f64; 16]; MAX_DOF];
+        let mut hit = u32::MAX;
+        for lane in 0..lanes {
+            if fill_lane(&mut q, lane, get(lane)) {
+                hit &= !(1u32 << lane);
+            }
+        }
+        if !self.fixed_collisions.is_empty() || hit == u32::MAX {
+            return u32::MAX;
+        }
+        let need = self.scratch_len * lanes;
+        SCRATCH.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut buf) => {
+                if buf.len() < need {
+                    buf.resize(need, 0.0);
+                }
+                self.dispatch(kernel, &q, hit, any, &mut buf[..need])
+            }
+            Err(_) => self.dispatch(kernel, &q, hit, any, &mut vec![0.0; need]),
+        })
+    }
+
+    fn dispatch(&self, kernel: Kernel, q: &Lanes, hit: u32, any: bool, scratch: &mut [f32]) -> u32 {
+        match kernel {
+            Kernel::Scalar => self.lanes_generic::<1, 0>(q, hit, any, scratch),
+            Kernel::Portable => self.lanes_generic::<8, 0>(q, hit, any, scratch),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: a kernel is only run after `Kernel::is_available` found
+            // AVX2 and FMA on this CPU (checked in `new` and `check_batch_with`).
+            Kernel::Avx2 => unsafe { self.lanes_avx2(q, hit, any, scratch) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above, AVX-512F was detected.
+            Kernel::Avx512 => unsafe { self.lanes_avx512(q, hit, any, scratch) },
+            #[cfg(not(target_arch = "x86_64"))]
+            Kernel::Avx2 | Kernel::Avx512 => self.lanes_generic::<8, 0>(q, hit, any, scratch),
+        }
+    }
+
+    #[inline(always)]
+    fn lanes_generic<const L: usize, const W: u8>(
+        &self,
+        q: &Lanes,
+        hit: u32,
+        any: bool,
+        scratch: &mut [f32],
+    ) -> u32 {
+        let full = lane_mask::<L>();
+        let mut h = hit & full;
+        let (chunks, _) = scratch.as_chunks_mut::<L>();
+        if chunks.len() < self.scratch_len {
+            return u32::MAX;
+        }
+        self.run::<L, false, W>(q, &mut h, any, chunks, &mut Vec::new());
+        h | !full
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn lanes_avx2(&self, q: &Lanes, hit: u32, any: bool, scratch: &mut [f32]) -> u32 {
+        self.lanes_generic::<8, 1>(q, hit, any, scratch)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn lanes_avx512(&self, q: &Lanes, hit: u32, any: bool, scratch: &mut [f32]) -> u32 {
+        self.lanes_generic::<16, 2>(q, hit, any, scratch)
+    }
+
+    /// The kernel: FK fused with the tests. Bit `l` of `hit` starts set for
+    /// unused or invalid lanes and ends set for lanes in collision. With
+    /// `REPORT` (one lane), every contact is pushed to `report` and nothing
+    /// exits early. With `any`, it returns as soon as one lane collides (the
+    /// other lanes' bits are then incomplete): raked motions need no more.
+    #[inline(always)]
+    fn run<const L: usize, const REPORT: bool, const W: u8>(
+        &self,
+        q: &Lanes,
+        hit: &mut u32,
+        any: bool,
+        scratch: &mut [[f32; L]],
+        report: &mut Vec<(usize, String)>,
+    ) {
+        let (frames, rest) = scratch.split_at_mut(12 * self.dof);
+        let (world, rest) = rest.split_at_mut(3 * self.spheres.len());
+        let (cworld, rest) = rest.split_at_mut(3 * self.clusters.len());
+        let bounds = &mut rest[..3 * self.links.len()];
+        let mut ws = World {
+            frames,
+            world,
+            cworld,
+            done: 0,
+            cdone: 0,
+        };
+        let full = lane_mask::<L>();
+        let initial = *hit;
+        let mut f = [[0.0f32; L]; 12];
+        for (k, var) in self.vars.iter().enumerate() {
+            if k == 0 {
+                for (fi, &v) in f.iter_mut().zip(var.rot.iter().chain(&var.trans)) {
+                    *fi = [v; L];
+                }
+            } else {
+                compose::<L>(&mut f, var);
+            }
+            let (s, c) = sin_cos_lanes::<L>(&q[k], var);
+            apply_motion::<L>(&mut f, var, &q[k], &s, &c);
+            ws.frames[12 * k..12 * k + 12].copy_from_slice(&f);
+
+            for li in self.var_links[k].clone() {
+                let link = &self.links[li];
+                let b = xform::<L>(&f, link.bound[0], link.bound[1], link.bound[2]);
+                bounds[3 * li] = b[0];
+                bounds[3 * li + 1] = b[1];
+                bounds[3 * li + 2] = b[2];
+                // Scene objects and fixed links.
+                for &oi in &link.boxes {
+                    let o = &self.boxes[oi as usize];
+                    if self.obstacle::<L, REPORT, W, BoxObs>(li, o, &b, hit, &mut ws) {
+                        report.push((li, self.box_names[oi as usize].clone()));
+                    } else if *hit == full || (any && *hit & !initial != 0) {
+                        return;
+                    }
+                }
+                for &oi in &link.cyls {
+                    let o = &self.cyls[oi as usize];
+                    if self.obstacle::<L, REPORT, W, CylObs>(li, o, &b, hit, &mut ws) {
+                        report.push((li, self.cyl_names[oi as usize].clone()));
+                    } else if *hit == full || (any && *hit & !initial != 0) {
+                        return;
+                    }
+                }
+                for &oi in &link.sphs {
+                    let o = &self.sphs[oi as usize];
+                    if self.obstacle::<L, REPORT, W, SphObs>(li, o, &b, hit, &mut ws) {
+                        report.push((li, self.sph_names[oi as usize].clone()));
+                    } else if *hit == full || (any && *hit & !initial != 0) {
+                        return;
+                    }
+                }
+                // Self-collision against earlier links of other variables.
+                for &pi in &link.partners {
+                    let pi = pi as usize;
+                    let other = &self.links[pi];
+                    let pb = [&bounds[3 * pi], &bounds[3 * pi + 1], &bounds[3 * pi + 2]];
+                    let m = pair_test::<L, W>(
+                        [&b[0], &b[1], &b[2]],
+                        pb,
+                        link.bound[3] + other.bound[3],
+                    );
+                    if !needs::<REPORT>(m, *hit) {
+                        continue;
+                    }
+                    self.ensure_clusters(li, &mut ws);
+                    self.ensure_clusters(pi, &mut ws);
+                    let before = *hit;
+                    for ci in link.clusters.clone() {
+                        let cr = self.clusters[ci].bound[3];
+                        let cv = [
+                            ws.cworld[3 * ci],
+                            ws.cworld[3 * ci + 1],
+                            ws.cworld[3 * ci + 2],
+                        ];
+                        let ca = [&cv[0], &cv[1], &cv[2]];
+                        let mc = m & pair_test::<L, W>(ca, pb, cr + other.bound[3]);
+                        if !needs::<REPORT>(mc, *hit) {
+                            continue;
+                        }
+                        for cj in other.clusters.clone() {
+                            let crj = self.clusters[cj].bound[3];
+                            let cb = [
+                                &ws.cworld[3 * cj],
+                                &ws.cworld[3 * cj + 1],
+                                &ws.cworld[3 * cj + 2],
+                            ];
+                            let mcc = mc & pair_test::<L, W>(ca, cb, cr + crj);
+                            if !needs::<REPORT>(mcc, *hit) {
+                                continue;
+                            }
+                            self.ensure(li, &mut ws);
+                            self.ensure(pi, &mut ws);
+                            let mut acc = [f32::INFINITY; L];
+                            for si in self.clusters[ci].spheres.clone() {
+                                let r = self.spheres[si][3];
+                                let sa = [
+                                    &ws.world[3 * si],
+                                    &ws.world[3 * si + 1],
+                                    &ws.world[3 * si + 2],
+                                ];
+                                for sj in self.clusters[cj].spheres.clone() {
+                                    let rj = self.spheres[sj][3];
+                                    let sb = [
+                                        &ws.world[3 * sj],
+                                        &ws.world[3 * sj + 1],
+                                        &ws.world[3 * sj + 2],
+                                    ];
+                                    let t = pair_lanes::<L>(sa, sb, r + rj);
+                                    for l in 0..L {
+                                        if t[l] < acc[l] {
+                                            acc[l] = t[l];
+                                        }
+                                    }
+                                }
+                            }
+                            *hit |= mcc & pack::<L, W>(&acc);
+                        }
+                    }
+                    if REPORT && *hit & 1 != 0 && before & 1 == 0 {
+                        report.push((li, other.name.clone()));
+                        *hit &= !1;
+                    } else if *hit == full || (any && *hit & !initial != 0) {
+                        return;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Link `li` (bounding centre `b`) against one obstacle: bound, then
+    /// clusters, then spheres. Returns true (REPORT only) when lane 0 newly
+    /// touches it; the lane's bit is then cleared again to go on.
+    #[inline(always)]
+    fn obstacle<const L: usize, const REPORT: bool, const W: u8, O: Obstacle>(
+        &self,
+        li: usize,
+        o: &O,
+        b: &[[f32; L]; 3],
+        hit: &mut u32,
+        ws: &mut World<'_, L>,
+    ) -> bool {
+        let link = &self.links[li];
+        // Bounding sphere against bounding sphere first: 8 flops.
+        let (oc, or) = o.bounding_sphere();
+        let pre = sph_test::<L, W>(oc, or, &b[0], &b[1], &b[2], link.bound[3]);
+        if !needs::<REPORT>(pre, *hit) {
+            return false;
+        }
+        let m = pre & o.test::<L, W>(&b[0], &b[1], &b[2], link.bound[3]);
+        if !needs::<REPORT>(m, *hit) {
+            return false;
+        }
+        self.ensure_clusters(li, ws);
+        let before = *hit;
+        for ci in link.clusters.clone() {
+            let c = &self.clusters[ci];
+            let mc = m & o.test::<L, W>(
+                &ws.cworld[3 * ci],
+                &ws.cworld[3 * ci + 1],
+                &ws.cworld[3 * ci + 2],
+                c.bound[3],
+            );
+            if !needs::<REPORT>(mc, *hit) {
+                continue;
+            }
+            self.ensure(li, ws);
+            // Accumulate per lane; pack into bits once per cluster.
+            let mut acc = [f32::INFINITY; L];
+            for si in c.spheres.clone() {
+                let r = self.spheres[si][3];
+                let t = o.lanes::<L>(
+                    &ws.world[3 * si],
+                    &ws.world[3 * si + 1],
+                    &ws.world[3 * si + 2],
+                    r,
+                );
+                for l in 0..L {
+                    if t[l] < acc[l] {
+                        acc[l] = t[l];
+                    }
+                }
+            }
+            *hit |= mc & pack::<L, W>(&acc);
+        }
+        if REPORT && *hit & 1 != 0 && before & 1 == 0 {
+            *hit &= !1;
+            return true;
+        }
+        false
+    }
+
+    /// Computes the world positions of link `li`'s spheres once per call.
+    #[inline(always)]
+    fn ensure<const L: usize>(&self, li: usize, ws: &mut World<'_, L>) {
+        if ws.done & (1u64 << li) != 0 {
+            return;
+        }
+        ws.done |= 1u64 << li;
+        let link = &self.links[li];
+        let k = link.var;
+        let Some(f) = ws.frames.get(12 * k..12 * k + 12) else {
+            return;
+        };
+        for si in link.spheres.clone() {
+            let s = self.spheres[si];
+            let p = xform_slice::<L>(f, s[0], s[1], s[2]);
+            ws.world[3 * si..3 * si + 3].copy_from_slice(&p);
+        }
+    }
+
+    /// Computes the world centres of link `li`'s clusters once per call.
+    #[inline(always)]
+    fn ensure_clusters<const L: usize>(&self, li: usize, ws: &mut World<'_, L>) {
+        if ws.cdone & (1u64 << li) != 0 {
+            return;
+        }
+        ws.cdone |= 1u64 << li;
+        let link = &self.links[li];
+        let k = link.var;
+        let Some(f) = ws.frames.get(12 * k..12 * k + 12) else {
+            return;
+        };
+        for ci in link.clusters.clone() {
+            let c = self.clusters[ci].bound;
+            let p = xform_slice::<L>(f, c[0], c[1], c[2]);
+            ws.cworld[3 * ci..3 * ci + 3].copy_from_slice(&p);
+        }
+    }
+}
+
+/// Per-call world positions: variable frames, spheres and cluster centres
+/// (computed on demand, flagged per link).
+struct World<'a, const L: usize> {
+    frames: &'a mut [[f32; L]],
+    world: &'a mut [[f32; L]],
+    cworld: &'a mut [[f32; L]],
+    done: u64,
+    cdone: u64,
+}
+
+/// A group of up to [`CLUSTER_SIZE`] neighbouring spheres of a link, with its bound.
+#[derive(Clone, Debug)]
+struct Cluster {
+    /// Bounding sphere in the variable frame (padded).
+    bound: [f32; 4],
+    spheres: std::ops::Range<usize>,
+}
+
+/// Spheres per cluster: the middle level between a link's bound and its spheres.
+const CLUSTER_SIZE: usize = 8;
+
+/// A closed-form sphere test against an obstacle primitive.
+trait Obstacle {
+    /// Bit mask of the lanes whose sphere (centre `x, y, z`, radius `r`) touches the obstacle.
+    fn test<const L: usize, const W: u8>(
+        &self,
+        x: &[f32; L],
+        y: &[f32; L],
+        z: &[f32; L],
+        r: f32,
+    ) -> u32;
+    /// Per lane: the test's margin, `<= 0` where the sphere touches the obstacle.
+    fn lanes<const L: usize>(&self, x: &[f32; L], y: &[f32; L], z: &[f32; L], r: f32) -> [f32; L];
+    /// Centre and radius of a sphere containing the obstacle.
+    fn bounding_sphere(&self) -> ([f32; 3], f32);
+}
+
+impl Obstacle for BoxObs {
+    #[inline(always)]
+    fn lanes<const L: usize>(&self, x: &[f32; L], y: &[f32; L], z: &[f32; L], r: f32) -> [f32; L] {
+        box_lanes::<L>(self, x, y, z, r)
+    }
+
+    #[inline(always)]
+    fn bounding_sphere(&self) -> ([f32; 3], f32) {
+        (self.c, self.br)
+    }
+
+    #[inline(always)]
+    fn test<const L: usize, const W: u8>(
+        &self,
+        x: &[f32; L],
+        y: &[f32; L],
+        z: &[f32; L],
+        r: f32,
+    ) -> u32 {
+        box_test::<L, W>(self, x, y, z, r)
+    }
+}
+
+impl Obstacle for CylObs {
+    #[inline(always)]
+    fn lanes<const L: usize>(&self, x: &[f32; L], y: &[f32; L], z: &[f32; L], r: f32) -> [f32; L] {
+        cyl_lanes::<L>(self, x, y, z, r)
+    }
+
+    #[inline(always)]
+    fn bounding_sphere(&self) -> ([f32; 3], f32) {
+        (self.c, self.br)
+    }
+
+    #[inline(always)]
+    fn test<const L: usize, const W: u8>(
+        &self,
+        x: &[f32; L],
+        y: &[f32; L],
+        z: &[f32; L],
+        r: f32,
+    ) -> u32 {
+        cyl_test::<L, W>(self, x, y, z, r)
+    }
+}
+
+impl Obstacle for SphObs {
+    #[inline(always)]
+    fn lanes<const L: usize>(&self, x: &[f32; L], y: &[f32; L], z: &[f32; L], r: f32) -> [f32; L] {
+        sph_lanes::<L>(self.c, self.r, x, y, z, r)
+    }
+
+    #[inline(always)]
+    fn bounding_sphere(&self) -> ([f32; 3], f32) {
+        (self.c, self.r)
+    }
+
+    #[inline(always)]
+    fn test<const L: usize, const W: u8>(
+        &self,
+        x: &[f32; L],
+        y: &[f32; L],
+        z: &[f32; L],
+        r: f32,
+    ) -> u32 {
+        sph_test::<L, W>(self.c, self.r, x, y, z, r)
+    }
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Writes configuration `q` into lane `lane`; false (lane left at zeros) when
+/// it is missing, of the wrong length, non-finite or out of range.
+fn fill_lane(lanes: &mut Lanes, lane: usize, q: Option<&[f64]>) -> bool {
+    let Some(q) = q else { return false };
+    if q.len() > MAX_DOF
+        || !q
+            .iter()
+            .all(|v| v.is_finite() && v.abs() <= MAX_ABS_JOINT_VALUE)
+    {
+        return false;
+    }
+    for (row, &v) in lanes.iter_mut().zip(q) {
+        row[lane] = v;
+    }
+    true
+}
+
+/// Joint values of up to 16 lanes, one row per variable.
+type Lanes = [[f64; 16]; MAX_DOF];
+
+/// The bits of the first `L` lanes.
+#[inline(always)]
+fn lane_mask<const L: usize>() -> u32 {
+    if L >= 32 { u32::MAX } else { (1u32 << L) - 1 }
+}
+
+/// Whether mask `m` selects a lane not yet in collision (REPORT: lane 0 only).
+#[inline(always)]
+fn needs<const REPORT: bool>(m: u32, hit: u32) -> bool {
+    if REPORT { m & 1 != 0 } else { m & !hit != 0 }
+}
+
+/// Packs per-lane margins into a bit mask: bit `l` set where `margin[l] <= 0`.
+/// `W` names the instruction set the caller is compiled for: 0 portable,
+/// 1 AVX2 (`L = 8`), 2 AVX-512F (`L = 16`), which use one compare and
+/// move-mask instead of a shift-and-or reduction. All give the same bits.
+#[inline(always)]
+fn pack<const L: usize, const W: u8>(margin: &[f32; L]) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        if W == 1 && L == 8 {
+            // SAFETY: W = 1 is only instantiated inside `lanes_avx2`, compiled
+            // with AVX2 and run only where it was detected; the array holds 8 f32s.
+            return unsafe {
+                let v = _mm256_loadu_ps(margin.as_ptr());
+                _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(v, _mm256_setzero_ps())) as u32
+            };
+        }
+        if W == 2 && L == 16 {
+            // SAFETY: W = 2 is only instantiated inside `lanes_avx512`, compiled
+            // with AVX-512F and run only where it was detected; 16 f32s.
+            return unsafe {
+                let v = _mm512_loadu_ps(margin.as_ptr());
+                u32::from(_mm512_cmp_ps_mask::<_CMP_LE_OQ>(v, _mm512_setzero_ps()))
+            };
+        }
+    }
+    let mut m = 0u32;
+    for (l, &v) in margin.iter().enumerate() {
+        m |= u32::from(v <= 0.0) << l;
+    }
+    m
+}
+
+/// `f = f * pre` for a frame `[r00..r22 row-major, tx, ty, tz]`.
+#[inline(always)]
+fn compose<const L: usize>(f: &mut [[f32; L]; 12], var: &Var) {
+    let p = &var.rot;
+    let t = &var.trans;
+    let mut nt = [[0.0f32; L]; 3];
+    for i in 0..3 {
+        for l in 0..L {
+            nt[i][l] =
+                f[3 * i][l] * t[0] + f[3 * i + 1][l] * t[1] + f[3 * i + 2][l] * t[2] + f[9 + i][l];
+        }
+    }
+    if !var.rot_is_identity {
+        let mut nr = [[0.0f32; L]; 9];
+        for i in 0..3 {
+            for j in 0..3 {
+                for l in 0..L {
+                    nr[3 * i + j][l] = f[3 * i][l] * p[j]
+                        + f[3 * i + 1][l] * p[3 + j]
+                        + f[3 * i + 2][l] * p[6 + j];
+                }
+            }
+        }
+        f[..9].copy_from_slice(&nr);
+    }
+    f[9..].copy_from_slice(&nt);
+}
+
+const SIN: [f32; 5] = [
+    -1.0 / 6.0,
+    1.0 / 120.0,
+    -1.0 / 5040.0,
+    1.0 / 362_880.0,
+    -1.0 / 39_916_800.0,
+];
+const COS: [f32; 6] = [
+    -0.5,
+    1.0 / 24.0,
+    -1.0 / 720.0,
+    1.0 / 40_320.0,
+    -1.0 / 3_628_800.0,
+    1.0 / 479_001_600.0,
+];
+
+/// `sin`, `cos` of each lane's value (for angular variables; zeros otherwise).
+#[inline(always)]
+fn sin_cos_lanes<const L: usize>(q: &[f64; 16], var: &Var) -> ([f32; L], [f32; L]) {
+    let mut s = [0.0f32; L];
+    let mut c = [1.0f32; L];
+    if !var.angular {
+        return (s, c);
+    }
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: adding it rounds to an integer.
+    const TAU: f64 = std::f64::consts::TAU;
+    const PI: f32 = std::f32::consts::PI;
+    const HALF_PI: f32 = std::f32::consts::FRAC_PI_2;
+    let sign = match var.motion {
+        Motion::Principal { sign, .. } => sign,
+        _ => 1.0,
+    };
+    for l in 0..L {
+        let x = q[l];
+        let k = (x * (1.0 / TAU) + MAGIC) - MAGIC;
+        let y = (x - k * TAU) as f32 * sign;
+        let hi = y > HALF_PI;
+        let lo = y < -HALF_PI;
+        let yf = if hi {
+            PI - y
+        } else if lo {
+            -PI - y
+        } else {
+            y
+        };
+        let csign = if hi || lo { -1.0 } else { 1.0 };
+        let y2 = yf * yf;
+        let ps = SIN[0] + y2 * (SIN[1] + y2 * (SIN[2] + y2 * (SIN[3] + y2 * SIN[4])));
+        let pc =
+            COS[0] + y2 * (COS[1] + y2 * (COS[2] + y2 * (COS[3] + y2 * (COS[4] + y2 * COS[5]))));
+        s[l] = yf + yf * y2 * ps;
+        c[l] = csign * (1.0 + y2 * pc);
+    }
+    (s, c)
+}
+
+/// Right-multiplies the frame's rotation by the variable's motion.
+#[inline(always)]
+fn apply_motion<const L: usize>(
+    f: &mut [[f32; L]; 12],
+    var: &Var,
+    q: &[f64; 16],
+    s: &[f32; L],
+    c: &[f32; L],
+) {
+    match var.motion {
+        Motion::Principal { axis, .. } => {
+            // Columns (a, b) rotate: a' = a c + b s, b' = b c - a s, with
+            // (a, b) = (y, z) for x, (z, x) for y, (x, y) for z.
+            let (a, b) = match axis {
+                0 => (1, 2),
+                1 => (2, 0),
+                _ => (0, 1),
+            };
+            for i in 0..3 {
+                for l in 0..L {
+                    let ca = f[3 * i + a][l];
+                    let cb = f[3 * i + b][l];
+                    f[3 * i + a][l] = ca * c[l] + cb * s[l];
+                    f[3 * i + b][l] = cb * c[l] - ca * s[l];
+                }
+            }
+        }
+        Motion::Axis(u) => {
+            let mut nr = [[0.0f32; L]; 9];
+            for l in 0..L {
+                let (sl, cl) = (s[l], c[l]);
+                let t = 1.0 - cl;
+                let g = [
+                    cl + t * u[0] * u[0],
+                    t * u[0] * u[1] - sl * u[2],
+                    t * u[0] * u[2] + sl * u[1],
+                    t * u[1] * u[0] + sl * u[2],
+                    cl + t * u[1] * u[1],
+                    t * u[1] * u[2] - sl * u[0],
+                    t * u[2] * u[0] - sl * u[1],
+                    t * u[2] * u[1] + sl * u[0],
+                    cl + t * u[2] * u[2],
+                ];
+                for i in 0..3 {
+                    for j in 0..3 {
+                        nr[3 * i + j][l] = f[3 * i][l] * g[j]
+                            + f[3 * i + 1][l] * g[3 + j]
+                            + f[3 * i + 2][l] * g[6 + j];
+                    }
+                }
+            }
+            f[..9].copy_from_slice(&nr);
+        }
+        Motion::Prismatic(u) => {
+            for i in 0..3 {
+                for l in 0..L {
+                    let d = q[l] as f32;
+                    f[9 + i][l] +=
+                        (f[3 * i][l] * u[0] + f[3 * i + 1][l] * u[1] + f[3 * i + 2][l] * u[2]) * d;
+                }
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn xform<const L: usize>(f: &[[f32; L]; 12], x: f32, y: f32, z: f32) -> [[f32; L]; 3] {
+    xform_slice::<L>(f, x, y, z)
+}
+
+#[inline(always)]
+fn xform_slice<const L: usize>(f: &[[f32; L]], x: f32, y: f32, z: f32) -> [[f32; L]; 3] {
+    let mut o = [[0.0f32; L]; 3];
+    if f.len() < 12 {
+        return o;
+    }
+    for (i, oi) in o.iter_mut().enumerate() {
+        for l in 0..L {
+            oi[l] = f[3 * i][l] * x + f[3 * i + 1][l] * y + f[3 * i + 2][l] * z + f[9 + i][l];
+        }
+    }
+    o
+}
+
+#[inline(always)]
+fn box_lanes<const L: usize>(
+    o: &BoxObs,
+    x: &[f32; L],
+    y: &[f32; L],
+    z: &[f32; L],
+    r: f32,
+) -> [f32; L] {
+    let mut m = [0.0f32; L];
+    let rr = r * r;
+    for l in 0..L {
+        let dx = x[l] - o.c[0];
+        let dy = y[l] - o.c[1];
+        let dz = z[l] - o.c[2];
+        let lx = o.rt[0] * dx + o.rt[1] * dy + o.rt[2] * dz;
+        let ly = o.rt[3] * dx + o.rt[4] * dy + o.rt[5] * dz;
+        let lz = o.rt[6] * dx + o.rt[7] * dy + o.rt[8] * dz;
+        let ex = (lx.abs() - o.h[0]).max(0.0);
+        let ey = (ly.abs() - o.h[1]).max(0.0);
+        let ez = (lz.abs() - o.h[2]).max(0.0);
+        m[l] = ex * ex + ey * ey + ez * ez - rr;
+    }
+    m
+}
+
+#[inline(always)]
+fn cyl_lanes<const L: usize>(
+    o: &CylObs,
+    x: &[f32; L],
+    y: &[f32; L],
+    z: &[f32; L],
+    r: f32,
+) -> [f32; L] {
+    let mut m = [0.0f32; L];
+    let rr = r * r;
+    for l in 0..L {
+        let dx = x[l] - o.c[0];
+        let dy = y[l] - o.c[1];
+        let dz = z[l] - o.c[2];
+        let a = o.u[0] * dx + o.u[1] * dy + o.u[2] * dz;
+        let px = dx - a * o.u[0];
+        let py = dy - a * o.u[1];
+        let pz = dz - a * o.u[2];
+        let rho = (px * px + py * py + pz * pz).sqrt();
+        let er = (rho - o.r).max(0.0);
+        let ea = (a.abs() - o.hl).max(0.0);
+        m[l] = er * er + ea * ea - rr;
+    }
+    m
+}
+
+#[inline(always)]
+fn sph_lanes<const L: usize>(
+    c: [f32; 3],
+    ro: f32,
+    x: &[f32; L],
+    y: &[f32; L],
+    z: &[f32; L],
+    r: f32,
+) -> [f32; L] {
+    let mut m = [0.0f32; L];
+    let rr = (r + ro) * (r + ro);
+    for l in 0..L {
+        let dx = x[l] - c[0];
+        let dy = y[l] - c[1];
+        let dz = z[l] - c[2];
+        m[l] = dx * dx + dy * dy + dz * dz - rr;
+    }
+    m
+}
+
+#[inline(always)]
+fn pair_lanes<const L: usize>(a: [&[f32; L]; 3], b: [&[f32; L]; 3], r: f32) -> [f32; L] {
+    let mut m = [0.0f32; L];
+    let rr = r * r;
+    for l in 0..L {
+        let dx = a[0][l] - b[0][l];
+        let dy = a[1][l] - b[1][l];
+        let dz = a[2][l] - b[2][l];
+        m[l] = dx * dx + dy * dy + dz * dz - rr;
+    }
+    m
+}
+
+impl StateValidator for FastChecker {
+    fn dof(&self) -> usize {
+        self.dof
+    }
+
+    fn is_valid(&self, q: &[f64]) -> bool {
+        if q.len() != self.dof {
+            return false;
+        }
+        let get = |lane: usize| (lane == 0).then_some(q);
+        self.run_kernel(Kernel::Scalar, &get, false) & 1 == 0
+    }
+
+    fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        let dof = self.dof;
+        if a.len() != dof || b.len() != dof {
+            return false;
+        }
+        let mut max_step = 0.0f64;
+        for (x, y) in a.iter().zip(b) {
+            let d = (y - x).abs();
+            if !d.is_finite() {
+                return false;
+            }
+            max_step = max_step.max(d);
+        }
+        // n steps, n + 1 points (both ends).
+        let steps = (max_step / self.resolution).ceil().clamp(1.0, 1e7) as usize;
+        let lanes = self.kernel.lanes();
+        let points = steps + 1;
+        let rounds = points.div_ceil(lanes);
+        let mut buf = [[0.0f64; MAX_DOF]; 16];
+        for round in 0..rounds {
+            // Lane l takes point l * rounds + round: spread along the edge.
+            let mut used = [false; 16];
+            for (lane, (slot, u)) in buf.iter_mut().zip(used.iter_mut()).take(lanes).enumerate() {
+                let i = lane * rounds + round;
+                if i >= points {
+                    continue;
+                }
+                let t = i as f64 / steps as f64;
+                for ((s, x), y) in slot.iter_mut().zip(a).zip(b) {
+                    *s = x + (y - x) * t;
+                }
+                *u = true;
+            }
+            let get = |lane: usize| -> Option<&[f64]> {
+                if used.get(lane).copied().unwrap_or(false) {
+                    buf.get(lane).map(|s| &s[..dof])
+                } else {
+                    None
+                }
+            };
+            let hit = self.run_kernel(self.kernel, &get, true);
+            if used
+                .iter()
+                .enumerate()
+                .any(|(l, &u)| u && hit & (1u32 << l) != 0)
+            {
+                return false;
+            }
+        }
+        true
+    }
+}
+
+#[inline(always)]
+fn box_test<const L: usize, const W: u8>(
+    o: &BoxObs,
+    x: &[f32; L],
+    y: &[f32; L],
+    z: &[f32; L],
+    r: f32,
+) -> u32 {
+    pack::<L, W>(&box_lanes::<L>(o, x, y, z, r))
+}
+
+#[inline(always)]
+fn cyl_test<const L: usize, const W: u8>(
+    o: &CylObs,
+    x: &[f32; L],
+    y: &[f32; L],
+    z: &[f32; L],
+    r: f32,
+) -> u32 {
+    pack::<L, W>(&cyl_lanes::<L>(o, x, y, z, r))
+}
+
+#[inline(always)]
+fn sph_test<const L: usize, const W: u8>(
+    c: [f32; 3],
+    ro: f32,
+    x: &[f32; L],
+    y: &[f32; L],
+    z: &[f32; L],
+    r: f32,
+) -> u32 {
+    pack::<L, W>(&sph_lanes::<L>(c, ro, x, y, z, r))
+}
+
+#[inline(always)]
+fn pair_test<const L: usize, const W: u8>(a: [&[f32; L]; 3], b: [&[f32; L]; 3], r: f32) -> u32 {
+    pack::<L, W>(&pair_lanes::<L>(a, b, r))
+}
+
+#[cfg(test)]
+#[allow(clippy::expect_used, clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sin_cos_is_accurate() {
+        let var = Var {
+            rot: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            trans: [0.0; 3],
+            rot_is_identity: true,
+            motion: Motion::Principal { axis: 2, sign: 1.0 },
+            angular: true,
+        };
+        let mut worst = 0.0f64;
+        for i in 0..20_000 {
+            let x = -40.0 + 80.0 * i as f64 / 20_000.0;
+            let mut q = [0.0; 16];
+            q[0] = x;
+            let (s, c) = sin_cos_lanes::<1>(&q, &var);
+            worst = worst
+                .max((s[0] as f64 - x.sin()).abs())
+                .max((c[0] as f64 - x.cos()).abs());
+        }
+        assert!(worst < 1e-6, "{worst}");
+    }
+}

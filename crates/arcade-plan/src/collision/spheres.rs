@@ -1,0 +1,753 @@
+//! Sphere models of robot links: the geometry of the fast collision path.
+//!
+//! Each link's URDF collision shapes are covered by spheres so that **every
+//! point of the geometry lies inside some sphere**: a sphere test that finds
+//! no contact proves that the exact geometry is free too (the fast checker is
+//! conservative). How much the spheres overshoot is chosen by
+//! [`SphereOptions::max_overshoot_m`]: no point of the sphere union lies
+//! farther than that from the shape it covers. Sphere counts per shape are the
+//! smallest of the covers below that meet the bound.
+//!
+//! - **Box**: a grid of `nx x ny x nz` cells; each cell gets the sphere around
+//!   its centre whose radius is half the cell diagonal (it contains the cell).
+//!   Overshoot bound: a sphere of radius `rho` centred at `c`, where the box
+//!   contains the ball of radius `r_in` around `c`, reaches at most
+//!   `rho - r_in` outside the box. The worst cells are the corner cells,
+//!   `r_in = min(h)`, so the bound is `|h| - min(h)` with `h` the cell's half
+//!   sides. The grid minimising the count under the bound is found by search.
+//! - **Cylinder**: a polar grid: `n_z` slices along the axis; each slice has a
+//!   centre disk (one sphere on the axis) and `n_r - 1` rings cut into
+//!   sectors; each cell's sphere passes through the cell's farthest corner.
+//!   Same bound (`rho - r_in`, with `r_in` the ball around the centre inside
+//!   the whole cylinder); the ring sector counts are the smallest that meet it.
+//! - **Sphere**: itself (overshoot 0).
+//! - **Capsule**: its cylinder as above plus the two end spheres.
+//! - **Mesh**: the box spanned by its vertices in the shape frame (the mesh
+//!   lies inside it), covered as a box. The overshoot bound is then measured
+//!   from that box, not from the mesh surface. Vertices come from a caller's
+//!   loader ([`SphereModel::from_robot_with_meshes`]); ARCADE's embedded Fetch
+//!   has primitives only.
+//!
+//! [`SphereModel::coverage`] reports, per link, the geometry volume, the
+//! sphere-union volume (Monte Carlo) and the overshoot bound.
+
+use arcade_core::Robot;
+use arcade_core::robot::Geometry;
+use arcade_core::transform::Transform;
+use nalgebra::Vector3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use thiserror::Error;
+
+/// Errors of sphere-model generation.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum SphereError {
+    /// An option is out of range.
+    #[error("invalid sphere option {name} = {value}: {reason}")]
+    InvalidOption {
+        /// Option name.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is wrong.
+        reason: &'static str,
+    },
+    /// A shape has a non-finite or negative dimension.
+    #[error("invalid collision geometry of link '{link}': {reason}")]
+    InvalidGeometry {
+        /// Link name.
+        link: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// No cover within the sphere budget meets the overshoot bound.
+    #[error(
+        "cannot cover a shape of link '{link}' within {max_spheres} spheres at max overshoot {max_overshoot_m} m (raise max_overshoot_m or max_spheres_per_shape)"
+    )]
+    TooManySpheres {
+        /// Link name.
+        link: String,
+        /// The overshoot bound asked for.
+        max_overshoot_m: f64,
+        /// The sphere budget per shape.
+        max_spheres: usize,
+    },
+    /// A mesh's vertices could not be obtained.
+    #[error("no vertices for mesh '{uri}' of link '{link}': {reason}")]
+    MeshVertices {
+        /// Link name.
+        link: String,
+        /// Mesh URI as written in the URDF.
+        uri: String,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// A sphere (metres).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sphere {
+    /// Centre.
+    pub center: [f64; 3],
+    /// Radius.
+    pub radius: f64,
+}
+
+impl Sphere {
+    /// Whether the point lies inside or on the sphere.
+    pub fn contains(&self, p: [f64; 3]) -> bool {
+        dist2(self.center, p) <= self.radius * self.radius
+    }
+}
+
+/// A mesh loader: the vertices (m, before the URDF `scale`) of a mesh geometry.
+pub type MeshLoader = dyn Fn(&Geometry) -> Result<Vec<[f64; 3]>, String>;
+
+/// Options of sphere-model generation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SphereOptions {
+    /// Largest distance (m) by which the sphere union may reach outside the
+    /// geometry it covers (an upper bound; see the module docs).
+    pub max_overshoot_m: f64,
+    /// Upper bound on the spheres of one shape.
+    pub max_spheres_per_shape: usize,
+}
+
+impl Default for SphereOptions {
+    /// 2 cm overshoot, at most 4096 spheres per shape.
+    fn default() -> Self {
+        Self {
+            max_overshoot_m: 0.02,
+            max_spheres_per_shape: 4096,
+        }
+    }
+}
+
+/// Spheres covering one shape, in the shape's frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ShapeCover {
+    /// The spheres.
+    pub spheres: Vec<Sphere>,
+    /// Upper bound (m) on how far the union reaches outside the shape.
+    pub overshoot_bound_m: f64,
+    /// Volume of the shape (m^3).
+    pub volume_m3: f64,
+}
+
+/// The spheres of one link, in the link frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinkSpheres {
+    /// Link name.
+    pub link: String,
+    /// Spheres covering all collision shapes of the link.
+    pub spheres: Vec<Sphere>,
+    /// Bounding sphere of [`Self::spheres`] (`None` for a link without collision geometry).
+    pub bound: Option<Sphere>,
+    /// Largest overshoot bound of the link's shapes (m).
+    pub overshoot_bound_m: f64,
+    /// Sum of the volumes of the link's shapes (m^3; overlaps counted twice).
+    pub geometry_volume_m3: f64,
+}
+
+/// How conservative a link's spheres are.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinkCoverage {
+    /// Link name.
+    pub link: String,
+    /// Number of spheres.
+    pub spheres: usize,
+    /// Volume of the collision geometry (m^3), estimated by the same Monte Carlo samples.
+    pub geometry_volume_m3: f64,
+    /// Volume of the sphere union (m^3), Monte Carlo estimate.
+    pub union_volume_m3: f64,
+    /// Fraction of the samples inside the geometry that no sphere covers (0 for a correct cover).
+    pub uncovered_fraction: f64,
+    /// Upper bound on the overshoot (m).
+    pub overshoot_bound_m: f64,
+}
+
+/// Sphere models of all links of a robot (indexed like [`Robot::links`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct SphereModel {
+    /// One entry per robot link, in [`Robot::links`] order.
+    pub links: Vec<LinkSpheres>,
+    /// The options the model was made with.
+    pub options: SphereOptions,
+}
+
+impl SphereModel {
+    /// Covers every link's collision geometry. Meshes are an error here (use
+    /// [`Self::from_robot_with_meshes`]).
+    pub fn from_robot(robot: &Robot, options: &SphereOptions) -> Result<Self, SphereError> {
+        Self::from_robot_with_meshes(robot, options, &|_| {
+            Err("no mesh loader given (use SphereModel::from_robot_with_meshes)".to_owned())
+        })
+    }
+
+    /// Covers every link's collision geometry; `mesh_vertices` returns the
+    /// vertices (m, before the URDF `scale`) of a mesh geometry.
+    pub fn from_robot_with_meshes(
+        robot: &Robot,
+        options: &SphereOptions,
+        mesh_vertices: &MeshLoader,
+    ) -> Result<Self, SphereError> {
+        check_options(options)?;
+        let mut links = Vec::with_capacity(robot.links.len());
+        for link in &robot.links {
+            let mut spheres = Vec::new();
+            let mut overshoot = 0.0f64;
+            let mut volume = 0.0;
+            for shape in &link.collision {
+                let cover = match &shape.geometry {
+                    Geometry::Mesh { uri, scale, .. } => {
+                        let verts = mesh_vertices(&shape.geometry).map_err(|reason| {
+                            SphereError::MeshVertices {
+                                link: link.name.clone(),
+                                uri: uri.clone(),
+                                reason,
+                            }
+                        })?;
+                        cover_mesh(&link.name, &verts, *scale, options)?
+                    }
+                    g => cover_geometry(&link.name, g, options)?,
+                };
+                overshoot = overshoot.max(cover.overshoot_bound_m);
+                volume += cover.volume_m3;
+                spheres.extend(
+                    cover
+                        .spheres
+                        .iter()
+                        .map(|s| transform_sphere(&shape.origin, s)),
+                );
+            }
+            let bound = bounding_sphere(&spheres);
+            links.push(LinkSpheres {
+                link: link.name.clone(),
+                spheres,
+                bound,
+                overshoot_bound_m: overshoot,
+                geometry_volume_m3: volume,
+            });
+        }
+        Ok(Self {
+            links,
+            options: *options,
+        })
+    }
+
+    /// Total number of spheres.
+    pub fn sphere_count(&self) -> usize {
+        self.links.iter().map(|l| l.spheres.len()).sum()
+    }
+
+    /// Per link with geometry: sphere count, geometry and sphere-union volumes
+    /// (Monte Carlo, `samples` points per link in the box around the spheres,
+    /// seeded), the fraction of geometry samples left uncovered (must be 0)
+    /// and the overshoot bound. Mesh shapes count as their vertices' box.
+    pub fn coverage(&self, robot: &Robot, samples: usize, seed: u64) -> Vec<LinkCoverage> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut out = Vec::new();
+        for (li, ls) in self.links.iter().enumerate() {
+            let (Some(link), false) = (robot.links.get(li), ls.spheres.is_empty()) else {
+                continue;
+            };
+            let mut lo = [f64::INFINITY; 3];
+            let mut hi = [f64::NEG_INFINITY; 3];
+            for s in &ls.spheres {
+                for k in 0..3 {
+                    lo[k] = lo[k].min(s.center[k] - s.radius);
+                    hi[k] = hi[k].max(s.center[k] + s.radius);
+                }
+            }
+            let box_volume = (hi[0] - lo[0]) * (hi[1] - lo[1]) * (hi[2] - lo[2]);
+            let (mut in_union, mut in_geom, mut uncovered) = (0usize, 0usize, 0usize);
+            for _ in 0..samples {
+                let p = [
+                    rng.random_range(lo[0]..=hi[0]),
+                    rng.random_range(lo[1]..=hi[1]),
+                    rng.random_range(lo[2]..=hi[2]),
+                ];
+                let covered = ls.spheres.iter().any(|s| s.contains(p));
+                let inside = link
+                    .collision
+                    .iter()
+                    .any(|sh| point_in_geometry(&sh.origin, &sh.geometry, p));
+                in_union += usize::from(covered);
+                in_geom += usize::from(inside);
+                uncovered += usize::from(inside && !covered);
+            }
+            let n = samples.max(1) as f64;
+            out.push(LinkCoverage {
+                link: ls.link.clone(),
+                spheres: ls.spheres.len(),
+                geometry_volume_m3: box_volume * in_geom as f64 / n,
+                union_volume_m3: box_volume * in_union as f64 / n,
+                uncovered_fraction: if in_geom == 0 {
+                    0.0
+                } else {
+                    uncovered as f64 / in_geom as f64
+                },
+                overshoot_bound_m: ls.overshoot_bound_m,
+            });
+        }
+        out
+    }
+}
+
+fn check_options(o: &SphereOptions) -> Result<(), SphereError> {
+    if !(o.max_overshoot_m > 0.0) || !o.max_overshoot_m.is_finite() {
+        return Err(SphereError::InvalidOption {
+            name: "max_overshoot_m",
+            value: o.max_overshoot_m,
+            reason: "must be positive and finite",
+        });
+    }
+    if o.max_spheres_per_shape == 0 {
+        return Err(SphereError::InvalidOption {
+            name: "max_spheres_per_shape",
+            value: 0.0,
+            reason: "must be at least 1",
+        });
+    }
+    Ok(())
+}
+
+fn dist2(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)
+}
+
+fn transform_sphere(link_from_shape: &Transform, s: &Sphere) -> Sphere {
+    let c = link_from_shape.transform_point(&Vector3::from(s.center));
+    Sphere {
+        center: [c.x, c.y, c.z],
+        radius: s.radius,
+    }
+}
+
+/// A sphere containing all `spheres` (centre: middle of their bounding box).
+pub fn bounding_sphere(spheres: &[Sphere]) -> Option<Sphere> {
+    if spheres.is_empty() {
+        return None;
+    }
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for s in spheres {
+        for k in 0..3 {
+            lo[k] = lo[k].min(s.center[k] - s.radius);
+            hi[k] = hi[k].max(s.center[k] + s.radius);
+        }
+    }
+    let c = [
+        0.5 * (lo[0] + hi[0]),
+        0.5 * (lo[1] + hi[1]),
+        0.5 * (lo[2] + hi[2]),
+    ];
+    let r = spheres
+        .iter()
+        .map(|s| dist2(c, s.center).sqrt() + s.radius)
+        .fold(0.0f64, f64::max);
+    Some(Sphere {
+        center: c,
+        radius: r,
+    })
+}
+
+/// Whether point `p` (link frame) lies inside `geometry` placed at `link_from_shape`
+/// (meshes: never; their cover is checked against their vertices' box by the tests).
+pub fn point_in_geometry(link_from_shape: &Transform, geometry: &Geometry, p: [f64; 3]) -> bool {
+    let local = link_from_shape.inverse().transform_point(&Vector3::from(p));
+    match *geometry {
+        Geometry::Box { size } => {
+            local.x.abs() <= 0.5 * size[0]
+                && local.y.abs() <= 0.5 * size[1]
+                && local.z.abs() <= 0.5 * size[2]
+        }
+        Geometry::Cylinder { radius, length } => {
+            local.z.abs() <= 0.5 * length && local.x.hypot(local.y) <= radius
+        }
+        Geometry::Sphere { radius } => local.norm() <= radius,
+        Geometry::Capsule { radius, length } => {
+            let z = local.z.clamp(-0.5 * length, 0.5 * length);
+            (local - Vector3::new(0.0, 0.0, z)).norm() <= radius
+        }
+        Geometry::Mesh { .. } => false,
+    }
+}
+
+fn positive(link: &str, what: &str, v: f64) -> Result<f64, SphereError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(SphereError::InvalidGeometry {
+            link: link.to_owned(),
+            reason: format!("{what} = {v}"),
+        })
+    }
+}
+
+/// Covers one primitive geometry (in its own frame). `link` names it in errors.
+/// Meshes are an error here (see [`SphereModel::from_robot_with_meshes`]).
+pub fn cover_geometry(
+    link: &str,
+    geometry: &Geometry,
+    options: &SphereOptions,
+) -> Result<ShapeCover, SphereError> {
+    check_options(options)?;
+    match *geometry {
+        Geometry::Box { size } => {
+            let h = [
+                0.5 * positive(link, "box size x", size[0])?,
+                0.5 * positive(link, "box size y", size[1])?,
+                0.5 * positive(link, "box size z", size[2])?,
+            ];
+            cover_box(link, [0.0; 3], h, options)
+        }
+        Geometry::Cylinder { radius, length } => {
+            let r = positive(link, "cylinder radius", radius)?;
+            let l = positive(link, "cylinder length", length)?;
+            cover_cylinder(link, r, 0.5 * l, options)
+        }
+        Geometry::Sphere { radius } => {
+            let r = positive(link, "sphere radius", radius)?;
+            Ok(ShapeCover {
+                spheres: vec![Sphere {
+                    center: [0.0; 3],
+                    radius: r,
+                }],
+                overshoot_bound_m: 0.0,
+                volume_m3: 4.0 / 3.0 * std::f64::consts::PI * r.powi(3),
+            })
+        }
+        Geometry::Capsule { radius, length } => {
+            let r = positive(link, "capsule radius", radius)?;
+            let l = positive(link, "capsule length", length)?;
+            let mut cover = cover_cylinder(link, r, 0.5 * l, options)?;
+            for z in [-0.5 * l, 0.5 * l] {
+                cover.spheres.push(Sphere {
+                    center: [0.0, 0.0, z],
+                    radius: r,
+                });
+            }
+            cover.volume_m3 += 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+            Ok(cover)
+        }
+        Geometry::Mesh { ref uri, .. } => Err(SphereError::MeshVertices {
+            link: link.to_owned(),
+            uri: uri.clone(),
+            reason: "cover_geometry takes primitives; meshes need their vertices".to_owned(),
+        }),
+    }
+}
+
+/// Covers a mesh by the box its scaled vertices span (in the shape frame).
+pub fn cover_mesh(
+    link: &str,
+    vertices: &[[f64; 3]],
+    scale: [f64; 3],
+    options: &SphereOptions,
+) -> Result<ShapeCover, SphereError> {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for v in vertices {
+        for k in 0..3 {
+            let x = v[k] * scale[k];
+            if !x.is_finite() {
+                return Err(SphereError::InvalidGeometry {
+                    link: link.to_owned(),
+                    reason: format!("non-finite mesh vertex {v:?}"),
+                });
+            }
+            lo[k] = lo[k].min(x);
+            hi[k] = hi[k].max(x);
+        }
+    }
+    if vertices.is_empty() {
+        return Err(SphereError::InvalidGeometry {
+            link: link.to_owned(),
+            reason: "mesh without vertices".to_owned(),
+        });
+    }
+    let c = [
+        0.5 * (lo[0] + hi[0]),
+        0.5 * (lo[1] + hi[1]),
+        0.5 * (lo[2] + hi[2]),
+    ];
+    let h = [
+        0.5 * (hi[0] - lo[0]),
+        0.5 * (hi[1] - lo[1]),
+        0.5 * (hi[2] - lo[2]),
+    ];
+    cover_box(link, c, h, options)
+}
+
+/// Grid cover of the box with half sides `h` centred at `c`.
+fn cover_box(
+    link: &str,
+    c: [f64; 3],
+    h: [f64; 3],
+    options: &SphereOptions,
+) -> Result<ShapeCover, SphereError> {
+    let delta = options.max_overshoot_m;
+    let budget = options.max_spheres_per_shape;
+    // Bound for grid n: |h/n| - min(h/n).
+    let bound = |n: [usize; 3]| {
+        let cell = [h[0] / n[0] as f64, h[1] / n[1] as f64, h[2] / n[2] as f64];
+        let rho = (cell[0] * cell[0] + cell[1] * cell[1] + cell[2] * cell[2]).sqrt();
+        rho - cell[0].min(cell[1]).min(cell[2])
+    };
+    let mut best: Option<([usize; 3], f64)> = None;
+    let cap = budget.min(4096);
+    for nx in 1..=cap {
+        if nx > budget {
+            break;
+        }
+        for ny in 1..=cap / nx {
+            for nz in 1..=cap / (nx * ny) {
+                let count = nx * ny * nz;
+                if best.is_some_and(|(b, _)| b[0] * b[1] * b[2] <= count) {
+                    break;
+                }
+                let b = bound([nx, ny, nz]);
+                if b <= delta {
+                    best = Some(([nx, ny, nz], b));
+                    break;
+                }
+            }
+        }
+    }
+    let Some((n, b)) = best else {
+        return Err(SphereError::TooManySpheres {
+            link: link.to_owned(),
+            max_overshoot_m: delta,
+            max_spheres: budget,
+        });
+    };
+    let cell = [h[0] / n[0] as f64, h[1] / n[1] as f64, h[2] / n[2] as f64];
+    let rho = (cell[0] * cell[0] + cell[1] * cell[1] + cell[2] * cell[2]).sqrt();
+    let mut spheres = Vec::with_capacity(n[0] * n[1] * n[2]);
+    for i in 0..n[0] {
+        for j in 0..n[1] {
+            for k in 0..n[2] {
+                spheres.push(Sphere {
+                    center: [
+                        c[0] - h[0] + (2 * i + 1) as f64 * cell[0],
+                        c[1] - h[1] + (2 * j + 1) as f64 * cell[1],
+                        c[2] - h[2] + (2 * k + 1) as f64 * cell[2],
+                    ],
+                    radius: rho,
+                });
+            }
+        }
+    }
+    Ok(ShapeCover {
+        spheres,
+        overshoot_bound_m: b.max(0.0),
+        volume_m3: 8.0 * h[0] * h[1] * h[2],
+    })
+}
+
+/// One ring of a cylinder slice: radial range and sector count (0: the centre disk).
+#[derive(Clone, Copy)]
+struct Ring {
+    r0: f64,
+    r1: f64,
+    sectors: usize,
+}
+
+/// Radius and centre radius of the sphere of a ring cell (slice half height `hz`).
+fn ring_sphere(ring: Ring, hz: f64) -> (f64, f64) {
+    if ring.sectors == 0 {
+        return ((ring.r1 * ring.r1 + hz * hz).sqrt(), 0.0);
+    }
+    let rc = 0.5 * (ring.r0 + ring.r1);
+    let half = std::f64::consts::PI / ring.sectors as f64;
+    let d2 = |r: f64| rc * rc + r * r - 2.0 * rc * r * half.cos() + hz * hz;
+    (d2(ring.r0).max(d2(ring.r1)).max(0.0).sqrt(), rc)
+}
+
+/// Overshoot bound of a ring cell sphere in an end slice of a cylinder of radius `r`.
+fn ring_bound(ring: Ring, hz: f64, r: f64) -> f64 {
+    let (rho, rc) = ring_sphere(ring, hz);
+    rho - (r - rc).min(hz)
+}
+
+/// Polar-grid cover of the cylinder of radius `r`, half length `hl`, along z.
+fn cover_cylinder(
+    link: &str,
+    r: f64,
+    hl: f64,
+    options: &SphereOptions,
+) -> Result<ShapeCover, SphereError> {
+    let delta = options.max_overshoot_m;
+    let budget = options.max_spheres_per_shape;
+    let mut best: Option<(usize, usize, Vec<Ring>, f64)> = None;
+    for nz in 1..=budget.min(512) {
+        let hz = hl / nz as f64;
+        for nr in 1..=32usize {
+            let mut rings = Vec::with_capacity(nr);
+            let mut worst = 0.0f64;
+            let mut per_slice = 0usize;
+            let mut ok = true;
+            for k in 0..nr {
+                let r0 = r * k as f64 / nr as f64;
+                let r1 = r * (k + 1) as f64 / nr as f64;
+                let ring = if k == 0 {
+                    Ring { r0, r1, sectors: 0 }
+                } else {
+                    let mut found = None;
+                    for sectors in 3..=1024usize {
+                        let ring = Ring { r0, r1, sectors };
+                        if ring_bound(ring, hz, r) <= delta {
+                            found = Some(ring);
+                            break;
+                        }
+                    }
+                    match found {
+                        Some(ring) => ring,
+                        None => {
+                            ok = false;
+                            break;
+                        }
+                    }
+                };
+                let b = ring_bound(ring, hz, r);
+                if b > delta {
+                    ok = false;
+                    break;
+                }
+                worst = worst.max(b);
+                per_slice += ring.sectors.max(1);
+                rings.push(ring);
+            }
+            if !ok {
+                continue;
+            }
+            let total = per_slice * nz;
+            if total <= budget && best.as_ref().is_none_or(|(t, _, _, _)| total < *t) {
+                best = Some((total, nz, rings, worst));
+            }
+        }
+        if best.as_ref().is_some_and(|(t, _, _, _)| *t <= nz) {
+            break;
+        }
+    }
+    let Some((total, nz, rings, worst)) = best else {
+        return Err(SphereError::TooManySpheres {
+            link: link.to_owned(),
+            max_overshoot_m: delta,
+            max_spheres: budget,
+        });
+    };
+    let hz = hl / nz as f64;
+    let mut spheres = Vec::with_capacity(total);
+    for iz in 0..nz {
+        let z = -hl + (2 * iz + 1) as f64 * hz;
+        for &ring in &rings {
+            let (rho, rc) = ring_sphere(ring, hz);
+            if ring.sectors == 0 {
+                spheres.push(Sphere {
+                    center: [0.0, 0.0, z],
+                    radius: rho,
+                });
+                continue;
+            }
+            for s in 0..ring.sectors {
+                let th = (2 * s + 1) as f64 * std::f64::consts::PI / ring.sectors as f64;
+                spheres.push(Sphere {
+                    center: [rc * th.cos(), rc * th.sin(), z],
+                    radius: rho,
+                });
+            }
+        }
+    }
+    Ok(ShapeCover {
+        spheres,
+        overshoot_bound_m: worst.max(0.0),
+        volume_m3: std::f64::consts::PI * r * r * 2.0 * hl,
+    })
+}
+
+#[cfg(test)]
+#[allow(clippy::expect_used, clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    fn covered(cover: &ShapeCover, g: &Geometry, n: usize) -> bool {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let ext = match *g {
+            Geometry::Box { size } => [size[0] / 2.0, size[1] / 2.0, size[2] / 2.0],
+            Geometry::Cylinder { radius, length } => [radius, radius, length / 2.0],
+            _ => [1.0; 3],
+        };
+        (0..n).all(|_| {
+            let p = [
+                rng.random_range(-ext[0]..=ext[0]),
+                rng.random_range(-ext[1]..=ext[1]),
+                rng.random_range(-ext[2]..=ext[2]),
+            ];
+            !point_in_geometry(&Transform::IDENTITY, g, p)
+                || cover.spheres.iter().any(|s| s.contains(p))
+        })
+    }
+
+    #[test]
+    fn box_and_cylinder_covers_contain_the_shape() {
+        let o = SphereOptions::default();
+        for g in [
+            Geometry::Box {
+                size: [0.25, 0.11, 0.12],
+            },
+            Geometry::Box {
+                size: [0.6, 0.02, 0.3],
+            },
+            Geometry::Cylinder {
+                radius: 0.061,
+                length: 0.2374,
+            },
+            Geometry::Cylinder {
+                radius: 0.2882,
+                length: 0.361,
+            },
+        ] {
+            let c = cover_geometry("l", &g, &o).expect("cover");
+            assert!(c.overshoot_bound_m <= o.max_overshoot_m + 1e-12);
+            assert!(covered(&c, &g, 20_000), "{g:?}");
+            // Corners of a box are covered too.
+            if let Geometry::Box { size } = g {
+                for sx in [-1.0, 1.0] {
+                    for sy in [-1.0, 1.0] {
+                        for sz in [-1.0, 1.0] {
+                            let p = [sx * size[0] / 2.0, sy * size[1] / 2.0, sz * size[2] / 2.0];
+                            assert!(
+                                c.spheres
+                                    .iter()
+                                    .any(|s| dist2(s.center, p).sqrt() <= s.radius + 1e-12)
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bad_options_and_geometry_are_errors() {
+        let g = Geometry::Box { size: [0.1; 3] };
+        let bad = SphereOptions {
+            max_overshoot_m: f64::NAN,
+            ..SphereOptions::default()
+        };
+        assert!(cover_geometry("l", &g, &bad).is_err());
+        let neg = Geometry::Sphere { radius: -1.0 };
+        assert!(cover_geometry("l", &neg, &SphereOptions::default()).is_err());
+        let tiny = SphereOptions {
+            max_overshoot_m: 1e-6,
+            max_spheres_per_shape: 10,
+        };
+        assert!(matches!(
+            cover_geometry("l", &g, &tiny),
+            Err(SphereError::TooManySpheres { .. })
+        ));
+    }
+}

@@ -1,0 +1,446 @@
+//! RRT-Connect in joint space with preallocated flat trees.
+
+use std::time::{Duration, Instant};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::{
+    Bounds, InvalidState, JointPath, PlanError, check_config, check_validator_dof, distance_squared,
+};
+use crate::validity::StateValidator;
+
+/// Options of [`Planner`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlannerOptions {
+    /// Most iterations (one sample, one extend, one connect each) before
+    /// [`PlanError::IterationCap`]. Default 100 000.
+    pub max_iterations: usize,
+    /// Wall-clock limit before [`PlanError::Timeout`]; `None` for no limit.
+    /// Default 1 s.
+    pub time_limit: Option<Duration>,
+    /// Longest single extension step (Euclidean distance in joint space,
+    /// radians/metres), at least 1e-4 (a connect takes distance / range
+    /// steps). Default 0.5.
+    pub range: f64,
+    /// Seed of the sampler. Default 0.
+    pub seed: u64,
+    /// Try the direct edge start -> goal before growing trees. Default true.
+    pub try_direct: bool,
+    /// How far the start and goal may lie outside the bounds and still be
+    /// accepted (they are used as given). Default 1e-5.
+    pub bounds_tolerance: f64,
+    /// Nodes to preallocate per tree. Trees grow past it if they need to.
+    /// Default 4096.
+    pub initial_tree_capacity: usize,
+}
+
+impl Default for PlannerOptions {
+    fn default() -> Self {
+        Self {
+            max_iterations: 100_000,
+            time_limit: Some(Duration::from_secs(1)),
+            range: 0.5,
+            seed: 0,
+            try_direct: true,
+            bounds_tolerance: 1e-5,
+            initial_tree_capacity: 4096,
+        }
+    }
+}
+
+impl PlannerOptions {
+    fn check(&self) -> Result<(), PlanError> {
+        if !(self.range.is_finite() && self.range >= MIN_RANGE) {
+            return Err(PlanError::InvalidOption {
+                name: "range",
+                value: self.range,
+                reason: "must be finite and at least 1e-4",
+            });
+        }
+        if !(self.bounds_tolerance.is_finite() && self.bounds_tolerance >= 0.0) {
+            return Err(PlanError::InvalidOption {
+                name: "bounds_tolerance",
+                value: self.bounds_tolerance,
+                reason: "must be non-negative and finite",
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Smallest accepted [`PlannerOptions::range`].
+const MIN_RANGE: f64 = 1e-4;
+
+/// Numbers of one successful plan.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlanStats {
+    /// Iterations run (0 when the direct edge was valid).
+    pub iterations: usize,
+    /// Nodes in the start tree when the trees met.
+    pub start_tree_nodes: usize,
+    /// Nodes in the goal tree when the trees met.
+    pub goal_tree_nodes: usize,
+    /// Wall-clock planning time.
+    pub elapsed: Duration,
+    /// Whether the direct edge start -> goal was the answer.
+    pub direct: bool,
+}
+
+/// A path and the numbers of the plan that found it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Solution {
+    /// The path, from the start to the goal exactly; every edge passed the
+    /// validator's motion check.
+    pub path: JointPath,
+    /// Planning numbers.
+    pub stats: PlanStats,
+}
+
+/// One tree: flat node coordinates and parent indices.
+#[derive(Clone, Debug)]
+struct Tree {
+    dof: usize,
+    nodes: Vec<f64>,
+    parents: Vec<usize>,
+}
+
+/// Parent of a root.
+const ROOT: usize = usize::MAX;
+
+impl Tree {
+    fn with_capacity(dof: usize, capacity: usize) -> Self {
+        Self {
+            dof,
+            nodes: Vec::with_capacity(dof * capacity),
+            parents: Vec::with_capacity(capacity),
+        }
+    }
+
+    fn reset(&mut self, root: &[f64]) {
+        self.nodes.clear();
+        self.parents.clear();
+        self.add(root, ROOT);
+    }
+
+    fn len(&self) -> usize {
+        self.parents.len()
+    }
+
+    #[inline]
+    fn node(&self, i: usize) -> &[f64] {
+        &self.nodes[i * self.dof..(i + 1) * self.dof]
+    }
+
+    #[inline]
+    fn add(&mut self, q: &[f64], parent: usize) -> usize {
+        self.nodes.extend_from_slice(q);
+        self.parents.push(parent);
+        self.parents.len() - 1
+    }
+
+    /// Index of and squared distance to the node nearest `q`: a linear scan.
+    #[inline]
+    fn nearest(&self, q: &[f64]) -> (usize, f64) {
+        let mut best = 0;
+        let mut best_d2 = f64::INFINITY;
+        for (i, node) in self.nodes.chunks_exact(self.dof).enumerate() {
+            let d2 = distance_squared(node, q);
+            if d2 < best_d2 {
+                best_d2 = d2;
+                best = i;
+            }
+        }
+        (best, best_d2)
+    }
+}
+
+/// Whether the start or the goal tree is the active one.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Side {
+    Start,
+    Goal,
+}
+
+/// RRT-Connect planner; see the [module docs](super).
+///
+/// Keep one per thread and reuse it: its trees and buffers survive between
+/// plans, so later plans do not allocate.
+#[derive(Clone, Debug)]
+pub struct Planner {
+    bounds: Bounds,
+    options: PlannerOptions,
+    start_tree: Tree,
+    goal_tree: Tree,
+    sample: Vec<f64>,
+    step: Vec<f64>,
+}
+
+impl Planner {
+    /// A planner over `bounds`.
+    ///
+    /// Errors: [`PlanError::InvalidOption`] for a range below 1e-4 or not
+    /// finite, or a negative or non-finite tolerance.
+    pub fn new(bounds: Bounds, options: PlannerOptions) -> Result<Self, PlanError> {
+        options.check()?;
+        let dof = bounds.dof();
+        let cap = options.initial_tree_capacity.max(1);
+        Ok(Self {
+            start_tree: Tree::with_capacity(dof, cap),
+            goal_tree: Tree::with_capacity(dof, cap),
+            sample: vec![0.0; dof],
+            step: vec![0.0; dof],
+            bounds,
+            options,
+        })
+    }
+
+    /// Number of joints.
+    pub fn dof(&self) -> usize {
+        self.bounds.dof()
+    }
+
+    /// The bounds the planner samples in.
+    pub fn bounds(&self) -> &Bounds {
+        &self.bounds
+    }
+
+    /// The options.
+    pub fn options(&self) -> &PlannerOptions {
+        &self.options
+    }
+
+    /// Replaces the options (checked as in [`new`](Self::new)).
+    pub fn set_options(&mut self, options: PlannerOptions) -> Result<(), PlanError> {
+        options.check()?;
+        self.options = options;
+        Ok(())
+    }
+
+    /// Sets the seed of the next plans (e.g. one per candidate and segment).
+    pub fn set_seed(&mut self, seed: u64) {
+        self.options.seed = seed;
+    }
+
+    /// Plans from `start` to `goal`; see [`plan_into`](Self::plan_into).
+    pub fn plan<V: StateValidator + ?Sized>(
+        &mut self,
+        start: &[f64],
+        goal: &[f64],
+        validator: &V,
+    ) -> Result<Solution, PlanError> {
+        let mut path = JointPath::with_capacity(self.dof(), 0);
+        let stats = self.plan_into(start, goal, validator, &mut path)?;
+        Ok(Solution { path, stats })
+    }
+
+    /// Plans from `start` to `goal` and writes the path into `path` (its
+    /// previous contents are replaced, its capacity reused). The path begins
+    /// with `start` and ends with `goal` exactly, and every edge passed
+    /// `validator.is_motion_valid`.
+    ///
+    /// Errors, in the order they are checked:
+    /// [`PlanError::DimensionMismatch`] (start, goal or validator),
+    /// [`PlanError::NonFinite`], [`PlanError::InvalidStart`] /
+    /// [`PlanError::InvalidGoal`] (out of bounds, then in collision), and
+    /// [`PlanError::Timeout`] / [`PlanError::IterationCap`] when the trees do
+    /// not meet.
+    pub fn plan_into<V: StateValidator + ?Sized>(
+        &mut self,
+        start: &[f64],
+        goal: &[f64],
+        validator: &V,
+        path: &mut JointPath,
+    ) -> Result<PlanStats, PlanError> {
+        let t0 = Instant::now();
+        let dof = self.dof();
+        check_config(start, dof, "the start configuration")?;
+        check_config(goal, dof, "the goal configuration")?;
+        check_validator_dof(validator.dof(), dof)?;
+        let tol = self.options.bounds_tolerance;
+        if let Some(why) = self.bounds.violation(start, tol) {
+            return Err(PlanError::InvalidStart(why));
+        }
+        if let Some(why) = self.bounds.violation(goal, tol) {
+            return Err(PlanError::InvalidGoal(why));
+        }
+        if !validator.is_valid(start) {
+            return Err(PlanError::InvalidStart(InvalidState::InCollision));
+        }
+        if !validator.is_valid(goal) {
+            return Err(PlanError::InvalidGoal(InvalidState::InCollision));
+        }
+
+        path.reset(dof);
+        if self.options.try_direct && validator.is_motion_valid(start, goal) {
+            path.push(start);
+            path.push(goal);
+            return Ok(PlanStats {
+                iterations: 0,
+                start_tree_nodes: 0,
+                goal_tree_nodes: 0,
+                elapsed: t0.elapsed(),
+                direct: true,
+            });
+        }
+
+        let Self {
+            bounds,
+            options,
+            start_tree,
+            goal_tree,
+            sample,
+            step,
+        } = self;
+        start_tree.reset(start);
+        goal_tree.reset(goal);
+        let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
+        let range = options.range;
+        let mut side = Side::Start;
+
+        for iteration in 0..options.max_iterations {
+            if let Some(limit) = options.time_limit {
+                let elapsed = t0.elapsed();
+                if elapsed > limit {
+                    return Err(PlanError::Timeout {
+                        elapsed,
+                        iterations: iteration,
+                        start_tree_nodes: start_tree.len(),
+                        goal_tree_nodes: goal_tree.len(),
+                    });
+                }
+            }
+            for ((s, lo), hi) in sample.iter_mut().zip(bounds.lower()).zip(bounds.upper()) {
+                *s = lo + rng.random::<f64>() * (hi - lo);
+            }
+            let forward = side == Side::Start;
+            let (active, other) = if forward {
+                (&mut *start_tree, &mut *goal_tree)
+            } else {
+                (&mut *goal_tree, &mut *start_tree)
+            };
+            side = if forward { Side::Goal } else { Side::Start };
+
+            // Extend the active tree one step towards the sample.
+            let Some(new) = extend(active, sample, step, range, validator) else {
+                continue;
+            };
+            // Connect the other tree to the new node.
+            let target = active.node(new);
+            let Some(meet) = connect(other, target, step, range, validator) else {
+                continue;
+            };
+            let (start_end, goal_end) = if forward { (new, meet) } else { (meet, new) };
+            write_path(start_tree, start_end, goal_tree, goal_end, path);
+            let stats = PlanStats {
+                iterations: iteration + 1,
+                start_tree_nodes: start_tree.len(),
+                goal_tree_nodes: goal_tree.len(),
+                elapsed: t0.elapsed(),
+                direct: false,
+            };
+            tracing::trace!(?stats, waypoints = path.len(), "rrt-connect solved");
+            return Ok(stats);
+        }
+        tracing::debug!(
+            iterations = options.max_iterations,
+            start_tree_nodes = start_tree.len(),
+            goal_tree_nodes = goal_tree.len(),
+            "rrt-connect hit the iteration cap"
+        );
+        Err(PlanError::IterationCap {
+            iterations: options.max_iterations,
+            elapsed: t0.elapsed(),
+            start_tree_nodes: start_tree.len(),
+            goal_tree_nodes: goal_tree.len(),
+        })
+    }
+}
+
+/// Steps from `tree`'s node nearest `target` towards it by at most `range`
+/// and adds the new node if the motion is valid; returns its index.
+#[inline]
+fn extend<V: StateValidator + ?Sized>(
+    tree: &mut Tree,
+    target: &[f64],
+    step: &mut [f64],
+    range: f64,
+    validator: &V,
+) -> Option<usize> {
+    let (near, d2) = tree.nearest(target);
+    let from = tree.node(near);
+    let q: &[f64] = if d2 <= range * range {
+        if d2 == 0.0 {
+            return None;
+        }
+        target
+    } else {
+        super::interpolate(from, target, range / d2.sqrt(), step);
+        step
+    };
+    if validator.is_motion_valid(from, q) {
+        Some(tree.add(q, near))
+    } else {
+        None
+    }
+}
+
+/// Grows `tree` from its node nearest `target` towards it in steps of at most
+/// `range` while the motions are valid. Returns the node joined to `target`
+/// by a valid edge (the trees meet there), or `None` when a step fails.
+#[inline]
+fn connect<V: StateValidator + ?Sized>(
+    tree: &mut Tree,
+    target: &[f64],
+    step: &mut [f64],
+    range: f64,
+    validator: &V,
+) -> Option<usize> {
+    let (mut near, mut d2) = tree.nearest(target);
+    loop {
+        let from = tree.node(near);
+        if d2 <= range * range {
+            return (d2 == 0.0 || validator.is_motion_valid(from, target)).then_some(near);
+        }
+        super::interpolate(from, target, range / d2.sqrt(), step);
+        if !validator.is_motion_valid(from, step) {
+            return None;
+        }
+        near = tree.add(step, near);
+        let next = distance_squared(step, target);
+        if !(next < d2) {
+            return None; // no progress (rounding): give up rather than loop
+        }
+        d2 = next;
+    }
+}
+
+/// Writes root(start) .. `start_end`, then `goal_end` .. root(goal) into
+/// `path`. When the two ends coincide (a connect that landed exactly on the
+/// node), the duplicate is written once.
+fn write_path(start: &Tree, start_end: usize, goal: &Tree, goal_end: usize, path: &mut JointPath) {
+    let dof = start.dof;
+    // Start side: walk to the root, then reverse in place.
+    let mut i = start_end;
+    while i != ROOT {
+        path.push(start.node(i));
+        i = start.parents[i];
+    }
+    let flat = path.flat_mut();
+    let n = flat.len() / dof;
+    for k in 0..n / 2 {
+        for j in 0..dof {
+            flat.swap(k * dof + j, (n - 1 - k) * dof + j);
+        }
+    }
+    // Goal side: already in order from the meeting node to the root.
+    let mut i = goal_end;
+    if goal.node(i) == start.node(start_end) {
+        i = goal.parents[i];
+    }
+    while i != ROOT {
+        path.push(goal.node(i));
+        i = goal.parents[i];
+    }
+    // At least two waypoints: the extended tree's new node is never its root.
+}

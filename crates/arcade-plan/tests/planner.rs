@@ -1,0 +1,1005 @@
+//! Planner tests on toy configuration spaces: boxes and spheres in 2-D, 3-D
+//! and 7-D, a narrow passage, an enclosed goal, invalid inputs, determinism,
+//! shortcutting, smoothing, and time parameterisation checked numerically.
+#![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
+
+use std::f64::consts::PI;
+use std::time::Duration;
+
+use arcade_core::robot::JointLimits;
+use arcade_plan::StateValidator;
+use arcade_plan::planner::{
+    BlendOptions, Bounds, InvalidState, JointPath, PlanError, Planner, PlannerOptions,
+    ShortcutOptions, SmoothOptions, TimingLimits, parameterize_blended, parameterize_trapezoidal,
+    remove_redundant_vertices, shortcut, smooth,
+};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A closed obstacle in configuration space.
+#[derive(Clone, Debug)]
+enum Obstacle {
+    Sphere { center: Vec<f64>, radius: f64 },
+    Box { lower: Vec<f64>, upper: Vec<f64> },
+}
+
+impl Obstacle {
+    fn contains(&self, q: &[f64]) -> bool {
+        match self {
+            Obstacle::Sphere { center, radius } => dist2(q, center) <= radius * radius,
+            Obstacle::Box { lower, upper } => q
+                .iter()
+                .zip(lower.iter().zip(upper))
+                .all(|(v, (lo, hi))| v >= lo && v <= hi),
+        }
+    }
+
+    /// Exact: whether the segment a-b touches the obstacle.
+    fn hits_segment(&self, a: &[f64], b: &[f64]) -> bool {
+        match self {
+            Obstacle::Sphere { center, radius } => {
+                let ab: Vec<f64> = a.iter().zip(b).map(|(x, y)| y - x).collect();
+                let ac: Vec<f64> = a.iter().zip(center).map(|(x, c)| c - x).collect();
+                let l2: f64 = ab.iter().map(|d| d * d).sum();
+                let t = if l2 > 0.0 {
+                    (ab.iter().zip(&ac).map(|(u, v)| u * v).sum::<f64>() / l2).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                let p: Vec<f64> = a.iter().zip(&ab).map(|(x, d)| x + t * d).collect();
+                dist2(&p, center) <= radius * radius
+            }
+            Obstacle::Box { lower, upper } => {
+                let (mut t0, mut t1) = (0.0_f64, 1.0_f64);
+                for i in 0..a.len() {
+                    let d = b[i] - a[i];
+                    if d.abs() < 1e-300 {
+                        if a[i] < lower[i] || a[i] > upper[i] {
+                            return false;
+                        }
+                    } else {
+                        let (mut u, mut v) = ((lower[i] - a[i]) / d, (upper[i] - a[i]) / d);
+                        if u > v {
+                            std::mem::swap(&mut u, &mut v);
+                        }
+                        t0 = t0.max(u);
+                        t1 = t1.min(v);
+                        if t0 > t1 {
+                            return false;
+                        }
+                    }
+                }
+                true
+            }
+        }
+    }
+}
+
+/// A configuration space with obstacles and exact motion checks.
+struct World {
+    dof: usize,
+    obstacles: Vec<Obstacle>,
+}
+
+impl StateValidator for World {
+    fn dof(&self) -> usize {
+        self.dof
+    }
+    fn is_valid(&self, q: &[f64]) -> bool {
+        !self.obstacles.iter().any(|o| o.contains(q))
+    }
+    fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        !self.obstacles.iter().any(|o| o.hits_segment(a, b))
+    }
+}
+
+fn dist2(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| (x - y) * (x - y)).sum()
+}
+
+fn cube(dof: usize, half: f64) -> Bounds {
+    Bounds::new(vec![-half; dof], vec![half; dof]).unwrap()
+}
+
+fn options(seed: u64) -> PlannerOptions {
+    PlannerOptions {
+        seed,
+        range: 0.3,
+        time_limit: None,
+        ..PlannerOptions::default()
+    }
+}
+
+/// A wall at x in [-0.1, 0.1] across y in [-1, 1] with a gap at y in
+/// [0.4, 0.45].
+fn narrow_passage() -> World {
+    World {
+        dof: 2,
+        obstacles: vec![
+            Obstacle::Box {
+                lower: vec![-0.1, -1.0],
+                upper: vec![0.1, 0.4],
+            },
+            Obstacle::Box {
+                lower: vec![-0.1, 0.45],
+                upper: vec![0.1, 1.0],
+            },
+        ],
+    }
+}
+
+/// Random spheres in [-pi, pi]^dof.
+fn spheres(dof: usize, count: usize, radius: f64, seed: u64) -> World {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let obstacles = (0..count)
+        .map(|_| Obstacle::Sphere {
+            center: (0..dof).map(|_| rng.random_range(-2.5..2.5)).collect(),
+            radius,
+        })
+        .collect();
+    World { dof, obstacles }
+}
+
+/// A valid start and goal whose direct edge is blocked.
+fn blocked_pair(world: &World, bounds: &Bounds, seed: u64) -> (Vec<f64>, Vec<f64>) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut sample = || -> Vec<f64> {
+        loop {
+            let q: Vec<f64> = bounds
+                .lower()
+                .iter()
+                .zip(bounds.upper())
+                .map(|(lo, hi)| rng.random_range(*lo..*hi))
+                .collect();
+            if world.is_valid(&q) {
+                return q;
+            }
+        }
+    };
+    loop {
+        let (a, b) = (sample(), sample());
+        if !world.is_motion_valid(&a, &b) {
+            return (a, b);
+        }
+    }
+}
+
+/// The independent check of a returned path: exact end points, inside the
+/// bounds, every edge collision-free at a fine resolution.
+fn assert_path_valid(
+    path: &JointPath,
+    world: &World,
+    bounds: &Bounds,
+    start: &[f64],
+    goal: &[f64],
+) {
+    assert!(path.len() >= 2);
+    assert_eq!(
+        path.first().unwrap(),
+        start,
+        "the path starts at the start exactly"
+    );
+    assert_eq!(
+        path.last().unwrap(),
+        goal,
+        "the path ends at the goal exactly"
+    );
+    for q in path.waypoints() {
+        assert!(bounds.contains(q, 1e-9), "waypoint {q:?} out of bounds");
+    }
+    let resolution = 1e-3;
+    for (a, b) in path.waypoints().zip(path.waypoints().skip(1)) {
+        let steps = (dist2(a, b).sqrt() / resolution).ceil().max(1.0) as usize;
+        for k in 0..=steps {
+            let t = k as f64 / steps as f64;
+            let q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + t * (y - x)).collect();
+            assert!(
+                world.is_valid(&q),
+                "edge {a:?} -> {b:?} collides at t = {t}"
+            );
+        }
+    }
+}
+
+#[test]
+fn free_space_takes_the_direct_edge() {
+    let world = World {
+        dof: 2,
+        obstacles: vec![],
+    };
+    let bounds = cube(2, 1.0);
+    let mut planner = Planner::new(bounds.clone(), options(0)).unwrap();
+    let (start, goal) = ([-0.9, -0.9], [0.9, 0.8]);
+    let solution = planner.plan(&start, &goal, &world).unwrap();
+    assert!(solution.stats.direct);
+    assert_eq!(solution.path.as_flat(), &[-0.9, -0.9, 0.9, 0.8]);
+    assert_path_valid(&solution.path, &world, &bounds, &start, &goal);
+}
+
+#[test]
+fn narrow_passage_2d() {
+    let world = narrow_passage();
+    let bounds = cube(2, 1.0);
+    let (start, goal) = ([-0.8, -0.5], [0.8, -0.5]);
+    for seed in 0..20 {
+        let mut planner = Planner::new(bounds.clone(), options(seed)).unwrap();
+        let solution = planner.plan(&start, &goal, &world).unwrap();
+        assert!(!solution.stats.direct);
+        assert!(solution.stats.iterations > 0);
+        assert_path_valid(&solution.path, &world, &bounds, &start, &goal);
+        // It went through the gap.
+        assert!(solution.path.waypoints().any(|q| q[1] > 0.4));
+    }
+}
+
+#[test]
+fn spheres_3d_and_7d() {
+    for (dof, count, radius) in [(3, 12, 0.8), (7, 10, 1.4)] {
+        let world = spheres(dof, count, radius, dof as u64);
+        let bounds = cube(dof, PI);
+        let mut planner = Planner::new(bounds.clone(), options(1)).unwrap();
+        for problem in 0..10 {
+            let (start, goal) = blocked_pair(&world, &bounds, 100 + problem);
+            let solution = planner.plan(&start, &goal, &world).unwrap();
+            assert!(!solution.stats.direct);
+            assert_path_valid(&solution.path, &world, &bounds, &start, &goal);
+        }
+    }
+}
+
+#[test]
+fn same_seed_same_path_and_the_planner_is_reusable() {
+    let world = spheres(7, 10, 1.4, 7);
+    let bounds = cube(7, PI);
+    let (start, goal) = blocked_pair(&world, &bounds, 5);
+    let mut planner = Planner::new(bounds.clone(), options(42)).unwrap();
+    let first = planner.plan(&start, &goal, &world).unwrap();
+    // Another problem in between must not leak state into the next plan.
+    let (s2, g2) = blocked_pair(&world, &bounds, 6);
+    planner.plan(&s2, &g2, &world).unwrap();
+    let mut path = JointPath::from_flat(7, vec![]).unwrap();
+    let stats = planner.plan_into(&start, &goal, &world, &mut path).unwrap();
+    assert_eq!(first.path, path);
+    assert_eq!(first.stats.iterations, stats.iterations);
+    let mut fresh = Planner::new(bounds.clone(), options(42)).unwrap();
+    assert_eq!(fresh.plan(&start, &goal, &world).unwrap().path, first.path);
+    // Other seeds give other paths.
+    let others: Vec<JointPath> = (0..5)
+        .map(|seed| {
+            planner.set_seed(1000 + seed);
+            planner.plan(&start, &goal, &world).unwrap().path
+        })
+        .collect();
+    assert!(others.iter().any(|p| *p != first.path));
+}
+
+/// A goal inside a closed square ring of boxes.
+fn enclosed_goal() -> World {
+    let wall = |lower: [f64; 2], upper: [f64; 2]| Obstacle::Box {
+        lower: lower.to_vec(),
+        upper: upper.to_vec(),
+    };
+    World {
+        dof: 2,
+        obstacles: vec![
+            wall([0.2, 0.2], [0.8, 0.3]),
+            wall([0.2, 0.7], [0.8, 0.8]),
+            wall([0.2, 0.2], [0.3, 0.8]),
+            wall([0.7, 0.2], [0.8, 0.8]),
+        ],
+    }
+}
+
+#[test]
+fn enclosed_goal_hits_the_iteration_cap() {
+    let world = enclosed_goal();
+    let opts = PlannerOptions {
+        max_iterations: 2000,
+        ..options(3)
+    };
+    let mut planner = Planner::new(cube(2, 1.0), opts).unwrap();
+    let err = planner
+        .plan(&[-0.5, -0.5], &[0.5, 0.5], &world)
+        .unwrap_err();
+    match err {
+        PlanError::IterationCap {
+            iterations,
+            start_tree_nodes,
+            goal_tree_nodes,
+            ..
+        } => {
+            assert_eq!(iterations, 2000);
+            assert!(start_tree_nodes > 100);
+            assert!(goal_tree_nodes >= 1);
+        }
+        other => panic!("expected IterationCap, got {other:?}"),
+    }
+    assert!(err.to_string().contains("2000 iterations"), "{err}");
+}
+
+#[test]
+fn enclosed_goal_times_out() {
+    let world = enclosed_goal();
+    let opts = PlannerOptions {
+        max_iterations: usize::MAX,
+        time_limit: Some(Duration::from_millis(20)),
+        ..options(3)
+    };
+    let mut planner = Planner::new(cube(2, 1.0), opts).unwrap();
+    match planner.plan(&[-0.5, -0.5], &[0.5, 0.5], &world) {
+        Err(PlanError::Timeout {
+            elapsed,
+            iterations,
+            start_tree_nodes,
+            ..
+        }) => {
+            assert!(elapsed >= Duration::from_millis(20));
+            assert!(iterations > 0);
+            assert!(start_tree_nodes > 1);
+        }
+        other => panic!("expected Timeout, got {other:?}"),
+    }
+}
+
+#[test]
+fn invalid_start_and_goal_are_their_own_errors() {
+    let world = narrow_passage();
+    let mut planner = Planner::new(cube(2, 1.0), options(0)).unwrap();
+    let free = [-0.8, -0.5];
+    let in_wall = [0.0, 0.0];
+    assert_eq!(
+        planner.plan(&in_wall, &free, &world).unwrap_err(),
+        PlanError::InvalidStart(InvalidState::InCollision)
+    );
+    assert_eq!(
+        planner.plan(&free, &in_wall, &world).unwrap_err(),
+        PlanError::InvalidGoal(InvalidState::InCollision)
+    );
+    match planner.plan(&[-0.8, 1.5], &free, &world).unwrap_err() {
+        PlanError::InvalidStart(InvalidState::OutOfBounds {
+            joint,
+            value,
+            upper,
+            ..
+        }) => {
+            assert_eq!((joint, value, upper), (1, 1.5, 1.0));
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(matches!(
+        planner.plan(&free, &[-1.5, 0.0], &world).unwrap_err(),
+        PlanError::InvalidGoal(InvalidState::OutOfBounds { joint: 0, .. })
+    ));
+    // Within the tolerance (MotionBenchMaker overshoots +-pi by 2.5e-6).
+    let just_over = [-1.0 - 2.5e-6, -0.5];
+    let solution = planner.plan(&just_over, &free, &world).unwrap();
+    assert_eq!(solution.path.first().unwrap(), &just_over);
+    assert_eq!(
+        planner.plan(&[0.0], &free, &world).unwrap_err(),
+        PlanError::DimensionMismatch {
+            what: "the start configuration",
+            expected: 2,
+            found: 1
+        }
+    );
+    assert!(matches!(
+        planner.plan(&free, &[f64::NAN, 0.0], &world).unwrap_err(),
+        PlanError::NonFinite { joint: 0, .. }
+    ));
+    let world_3d = World {
+        dof: 3,
+        obstacles: vec![],
+    };
+    assert!(matches!(
+        planner.plan(&free, &free, &world_3d).unwrap_err(),
+        PlanError::DimensionMismatch {
+            what: "the validator",
+            expected: 2,
+            found: 3
+        }
+    ));
+}
+
+#[test]
+fn bad_options_and_bounds_are_errors() {
+    let bad_range = PlannerOptions {
+        range: 0.0,
+        ..PlannerOptions::default()
+    };
+    assert!(matches!(
+        Planner::new(cube(2, 1.0), bad_range),
+        Err(PlanError::InvalidOption { name: "range", .. })
+    ));
+    for (range, tolerance) in [(1e-5, 0.0), (f64::NAN, 0.0), (0.1, -1.0), (0.1, f64::NAN)] {
+        let o = PlannerOptions {
+            range,
+            bounds_tolerance: tolerance,
+            ..PlannerOptions::default()
+        };
+        assert!(matches!(
+            Planner::new(cube(2, 1.0), o),
+            Err(PlanError::InvalidOption { .. })
+        ));
+    }
+    let mut planner = Planner::new(cube(2, 1.0), PlannerOptions::default()).unwrap();
+    let bad = PlannerOptions {
+        range: -1.0,
+        ..PlannerOptions::default()
+    };
+    assert!(planner.set_options(bad).is_err());
+    assert_eq!(planner.options().range, 0.5);
+    assert!(matches!(
+        Bounds::new(vec![0.0, 1.0], vec![1.0, 0.5]),
+        Err(PlanError::InvalidBounds { joint: 1, .. })
+    ));
+    assert!(Bounds::new(vec![], vec![]).is_err());
+    assert!(Bounds::new(vec![0.0], vec![f64::INFINITY]).is_err());
+}
+
+#[test]
+fn continuous_joints_are_bounded_to_pi() {
+    let revolute = JointLimits {
+        lower: -1.0,
+        upper: 2.0,
+        velocity: 1.0,
+        effort: 1.0,
+        acceleration: Some(3.0),
+    };
+    let continuous = JointLimits {
+        lower: f64::NEG_INFINITY,
+        upper: f64::INFINITY,
+        velocity: 2.0,
+        effort: 1.0,
+        acceleration: None,
+    };
+    let bounds = Bounds::from_joint_limits([&revolute, &continuous]).unwrap();
+    assert_eq!(bounds.lower(), &[-1.0, -PI]);
+    assert_eq!(bounds.upper(), &[2.0, PI]);
+    let limits = TimingLimits::from_joint_limits([&revolute, &continuous], 5.0, 0.5).unwrap();
+    assert_eq!(limits.max_velocity(), &[0.5, 1.0]);
+    assert_eq!(limits.max_acceleration(), &[1.5, 2.5]);
+}
+
+#[test]
+fn shortcut_shortens_and_keeps_every_edge_valid() {
+    for (dof, count, radius) in [(2, 10, 0.5), (7, 10, 1.4)] {
+        let world = spheres(dof, count, radius, 11 + dof as u64);
+        let bounds = cube(dof, PI);
+        let mut planner = Planner::new(bounds.clone(), options(9)).unwrap();
+        for problem in 0..5 {
+            let (start, goal) = blocked_pair(&world, &bounds, 200 + problem);
+            let raw = planner.plan(&start, &goal, &world).unwrap().path;
+            let opts = ShortcutOptions {
+                attempts: 200,
+                seed: problem,
+                ..ShortcutOptions::default()
+            };
+            let mut short = raw.clone();
+            shortcut(&mut short, &world, &opts).unwrap();
+            assert!(short.length() <= raw.length() + 1e-9);
+            assert!(short.len() <= raw.len());
+            assert_path_valid(&short, &world, &bounds, &start, &goal);
+            // Seeded.
+            let mut again = raw.clone();
+            shortcut(&mut again, &world, &opts).unwrap();
+            assert_eq!(again, short);
+            let mut pruned = short.clone();
+            remove_redundant_vertices(&mut pruned, &world).unwrap();
+            assert_path_valid(&pruned, &world, &bounds, &start, &goal);
+
+            let mut smoothed = short.clone();
+            smooth(&mut smoothed, &world, &SmoothOptions::default()).unwrap();
+            assert_path_valid(&smoothed, &world, &bounds, &start, &goal);
+            assert!(smoothed.length() <= short.length() + 1e-9);
+        }
+    }
+}
+
+#[test]
+fn remove_redundant_vertices_on_a_known_path() {
+    let world = narrow_passage();
+    // A detour through the gap with collinear and removable points.
+    let mut path = JointPath::from_waypoints(
+        2,
+        [
+            [-0.8, -0.5],
+            [-0.5, 0.0],
+            [-0.3, 0.425],
+            [0.3, 0.425],
+            [0.5, 0.0],
+            [0.8, -0.5],
+        ],
+    )
+    .unwrap();
+    let removed = remove_redundant_vertices(&mut path, &world).unwrap();
+    assert!(removed >= 2, "removed {removed}: {path:?}");
+    assert_path_valid(&path, &world, &cube(2, 1.0), &[-0.8, -0.5], &[0.8, -0.5]);
+    let wrong = World {
+        dof: 3,
+        obstacles: vec![],
+    };
+    assert!(shortcut(&mut path, &wrong, &ShortcutOptions::default()).is_err());
+}
+
+/// Distance from `q` to the nearest segment of `path`.
+fn distance_to_path(path: &JointPath, q: &[f64]) -> f64 {
+    path.waypoints()
+        .zip(path.waypoints().skip(1))
+        .map(|(a, b)| {
+            let ab: Vec<f64> = a.iter().zip(b).map(|(x, y)| y - x).collect();
+            let l2: f64 = ab.iter().map(|d| d * d).sum();
+            let t = if l2 > 0.0 {
+                (ab.iter()
+                    .zip(q.iter().zip(a))
+                    .map(|(d, (v, x))| d * (v - x))
+                    .sum::<f64>()
+                    / l2)
+                    .clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let p: Vec<f64> = a.iter().zip(&ab).map(|(x, d)| x + t * d).collect();
+            dist2(&p, q).sqrt()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn trajectory_respects_the_limits_and_stays_on_the_path() {
+    let cases: Vec<(World, Bounds, Vec<f64>, Vec<f64>)> = {
+        let np = narrow_passage();
+        let s7 = spheres(7, 10, 1.4, 21);
+        let b7 = cube(7, PI);
+        let (s, g) = blocked_pair(&s7, &b7, 3);
+        vec![
+            (np, cube(2, 1.0), vec![-0.8, -0.5], vec![0.8, -0.5]),
+            (s7, b7, s, g),
+        ]
+    };
+    for (world, bounds, start, goal) in cases {
+        let dof = world.dof;
+        let mut planner = Planner::new(bounds.clone(), options(5)).unwrap();
+        let mut path = planner.plan(&start, &goal, &world).unwrap().path;
+        shortcut(&mut path, &world, &ShortcutOptions::default()).unwrap();
+        let vmax: Vec<f64> = (0..dof).map(|j| 0.5 + 0.25 * j as f64).collect();
+        let amax: Vec<f64> = (0..dof).map(|j| 2.0 - 0.2 * j as f64).collect();
+        let limits = TimingLimits::new(vmax.clone(), amax.clone()).unwrap();
+        let timed = parameterize_trapezoidal(&path, &limits).unwrap();
+        assert!(timed.duration() > 0.0);
+        // At rest at every waypoint, exactly on it.
+        let (mut p, mut v) = (vec![0.0; dof], vec![0.0; dof]);
+        for (t, w) in timed.waypoint_times().zip(path.waypoints()) {
+            timed.sample(t, &mut p, &mut v).unwrap();
+            for (x, y) in p.iter().zip(w) {
+                assert!((x - y).abs() < 1e-9);
+            }
+            assert!(v.iter().all(|x| x.abs() < 1e-9));
+        }
+
+        for rate in [100.0, 33.0] {
+            let traj = timed.resample(rate).unwrap();
+            let n = traj.len();
+            assert!(n >= 3);
+            let times = traj.times();
+            assert_eq!(times[0], 0.0);
+            assert_eq!(times[n - 1], timed.duration());
+            assert!(
+                times
+                    .windows(2)
+                    .all(|w| w[1] > w[0] && w[1] - w[0] <= 1.0 / rate + 1e-12)
+            );
+            assert_eq!(traj.position(0).unwrap(), &start[..]);
+            assert_eq!(traj.position(n - 1).unwrap(), &goal[..]);
+            for i in 0..n {
+                let q = traj.position(i).unwrap();
+                assert!(distance_to_path(&path, q) < 1e-9, "sample {i} off the path");
+                for (j, vj) in traj.velocity(i).unwrap().iter().enumerate() {
+                    assert!(vj.abs() <= vmax[j] * (1.0 + 1e-9), "reported velocity");
+                }
+            }
+            // The straight segments between samples are valid too.
+            for i in 1..n {
+                assert!(
+                    world.is_motion_valid(traj.position(i - 1).unwrap(), traj.position(i).unwrap())
+                );
+            }
+            // Finite differences: velocity and acceleration within limits.
+            for i in 1..n {
+                let dt = times[i] - times[i - 1];
+                let (a, b) = (traj.position(i - 1).unwrap(), traj.position(i).unwrap());
+                for j in 0..dof {
+                    let fd = (b[j] - a[j]) / dt;
+                    assert!(
+                        fd.abs() <= vmax[j] * (1.0 + 1e-6) + 1e-9,
+                        "velocity {fd} > {}",
+                        vmax[j]
+                    );
+                }
+            }
+            for i in 1..n - 1 {
+                let (t0, t1, t2) = (times[i - 1], times[i], times[i + 1]);
+                let (a, b, c) = (
+                    traj.position(i - 1).unwrap(),
+                    traj.position(i).unwrap(),
+                    traj.position(i + 1).unwrap(),
+                );
+                for j in 0..dof {
+                    let acc =
+                        2.0 * ((c[j] - b[j]) / (t2 - t1) - (b[j] - a[j]) / (t1 - t0)) / (t2 - t0);
+                    assert!(
+                        acc.abs() <= amax[j] * (1.0 + 1e-6) + 1e-6,
+                        "acceleration {acc} > {}",
+                        amax[j]
+                    );
+                }
+                // The reported velocity agrees with the positions.
+                for j in 0..dof {
+                    let central = (c[j] - a[j]) / (t2 - t0);
+                    let reported = traj.velocity(i).unwrap()[j];
+                    assert!((central - reported).abs() <= amax[j] * (t2 - t0) + 1e-9);
+                }
+            }
+            // Some joint reaches a limit: the profile is not needlessly slow.
+            let peak_ratio = (0..n)
+                .flat_map(|i| {
+                    let v = traj.velocity(i).unwrap().to_vec();
+                    (0..dof).map(move |j| v[j].abs() / (0.5 + 0.25 * j as f64))
+                })
+                .fold(0.0, f64::max);
+            assert!(peak_ratio > 0.5, "peak velocity ratio {peak_ratio}");
+        }
+    }
+}
+
+#[test]
+fn time_parameterisation_edge_cases() {
+    let limits = TimingLimits::uniform(2, 1.0, 1.0).unwrap();
+    let empty = JointPath::from_flat(2, vec![]).unwrap();
+    assert_eq!(
+        parameterize_trapezoidal(&empty, &limits).unwrap_err(),
+        PlanError::EmptyPath
+    );
+    let still = JointPath::from_flat(2, vec![0.5, 0.5, 0.5, 0.5]).unwrap();
+    let timed = parameterize_trapezoidal(&still, &limits).unwrap();
+    assert_eq!(timed.duration(), 0.0);
+    let traj = timed.resample(10.0).unwrap();
+    assert_eq!(traj.len(), 1);
+    assert_eq!(traj.position(0).unwrap(), &[0.5, 0.5]);
+    let free = World {
+        dof: 2,
+        obstacles: vec![],
+    };
+    let single = JointPath::from_flat(2, vec![0.5, 0.5]).unwrap();
+    for path in [&still, &single] {
+        let blended = parameterize_blended(path, &limits, &free, &BlendOptions::default()).unwrap();
+        assert_eq!(blended.duration(), 0.0);
+        assert_eq!(blended.waypoint_times().count(), path.len());
+        let traj = blended.resample(10.0).unwrap();
+        assert_eq!(traj.len(), 1);
+        assert_eq!(traj.position(0).unwrap(), &[0.5, 0.5]);
+    }
+    assert_eq!(
+        parameterize_blended(&empty, &limits, &free, &BlendOptions::default()).unwrap_err(),
+        PlanError::EmptyPath
+    );
+    // One time per waypoint, repeated waypoints included.
+    let repeated = JointPath::from_flat(2, vec![0.0, 0.0, 1.0, 0.0, 1.0, 0.0, 1.0, 1.0]).unwrap();
+    let timed_repeated = parameterize_trapezoidal(&repeated, &limits).unwrap();
+    let times: Vec<f64> = timed_repeated.waypoint_times().collect();
+    assert_eq!(times.len(), 4);
+    assert_eq!(times[1], times[2]);
+    assert!((timed_repeated.duration() - 4.0).abs() < 1e-12);
+    let one_d = TimingLimits::uniform(1, 1.0, 1.0).unwrap();
+    assert!(matches!(
+        parameterize_trapezoidal(&still, &one_d),
+        Err(PlanError::DimensionMismatch { .. })
+    ));
+    let (mut p, mut v) = ([0.0; 2], [0.0; 1]);
+    assert!(timed.sample(0.0, &mut p, &mut v).is_err());
+}
+
+/// Counts this thread's heap allocations, to check that plans do not allocate.
+mod counting {
+    use std::alloc::{GlobalAlloc, Layout, System};
+    use std::cell::Cell;
+
+    thread_local! {
+        static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+    }
+
+    pub struct Counting;
+
+    fn count() {
+        let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
+    }
+
+    // SAFETY: forwards to the system allocator unchanged.
+    unsafe impl GlobalAlloc for Counting {
+        unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+            count();
+            // SAFETY: same contract as the caller's.
+            unsafe { System.alloc(layout) }
+        }
+        unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+            // SAFETY: same contract as the caller's.
+            unsafe { System.dealloc(ptr, layout) }
+        }
+        unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+            count();
+            // SAFETY: same contract as the caller's.
+            unsafe { System.realloc(ptr, layout, new_size) }
+        }
+    }
+
+    pub fn allocations() -> usize {
+        ALLOCATIONS.with(Cell::get)
+    }
+}
+
+#[global_allocator]
+static GLOBAL: counting::Counting = counting::Counting;
+
+/// 7-D spheres with a motion check that does not allocate.
+struct FlatSpheres {
+    centers: Vec<[f64; 7]>,
+    radius2: f64,
+}
+
+impl StateValidator for FlatSpheres {
+    fn dof(&self) -> usize {
+        7
+    }
+    fn is_valid(&self, q: &[f64]) -> bool {
+        self.centers.iter().all(|c| dist2(c, q) > self.radius2)
+    }
+    fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        let mut ab = [0.0; 7];
+        for j in 0..7 {
+            ab[j] = b[j] - a[j];
+        }
+        let l2: f64 = ab.iter().map(|d| d * d).sum();
+        self.centers.iter().all(|c| {
+            let dot: f64 = (0..7).map(|j| ab[j] * (c[j] - a[j])).sum();
+            let t = if l2 > 0.0 {
+                (dot / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let d2: f64 = (0..7).map(|j| (a[j] + t * ab[j] - c[j]).powi(2)).sum();
+            d2 > self.radius2
+        })
+    }
+}
+
+#[test]
+fn plans_do_not_allocate_after_warm_up() {
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let world = FlatSpheres {
+        centers: (0..10)
+            .map(|_| std::array::from_fn(|_| rng.random_range(-2.5..2.5)))
+            .collect(),
+        radius2: 1.4 * 1.4,
+    };
+    let bounds = cube(7, PI);
+    let reference = spheres_as_world(&world);
+    let pairs: Vec<_> = (0..5)
+        .map(|k| blocked_pair(&reference, &bounds, 300 + k))
+        .collect();
+    let opts = PlannerOptions {
+        initial_tree_capacity: 16,
+        ..options(2)
+    };
+    let mut planner = Planner::new(bounds, opts).unwrap();
+    let mut path = JointPath::from_flat(7, vec![]).unwrap();
+    for (s, g) in &pairs {
+        planner.plan_into(s, g, &world, &mut path).unwrap();
+    }
+    let probe = counting::allocations();
+    std::hint::black_box(vec![0u8; 64]);
+    assert!(counting::allocations() > probe, "the counter counts");
+    let before = counting::allocations();
+    for (s, g) in &pairs {
+        planner.plan_into(s, g, &world, &mut path).unwrap();
+    }
+    assert_eq!(
+        counting::allocations() - before,
+        0,
+        "plans allocated after warm-up"
+    );
+}
+
+fn spheres_as_world(world: &FlatSpheres) -> World {
+    World {
+        dof: 7,
+        obstacles: world
+            .centers
+            .iter()
+            .map(|c| Obstacle::Sphere {
+                center: c.to_vec(),
+                radius: world.radius2.sqrt(),
+            })
+            .collect(),
+    }
+}
+
+/// The numerical checks of a resampled trajectory: exact ends, limits by
+/// finite differences, every sample and every chord between samples valid.
+fn assert_trajectory_ok(
+    traj: &arcade_plan::planner::Trajectory,
+    world: &World,
+    start: &[f64],
+    goal: &[f64],
+    limits: &TimingLimits,
+    rate: f64,
+) {
+    let (vmax, amax) = (limits.max_velocity(), limits.max_acceleration());
+    let dof = traj.dof();
+    let n = traj.len();
+    let times = traj.times();
+    assert_eq!(times[0], 0.0);
+    assert!(
+        times
+            .windows(2)
+            .all(|w| w[1] > w[0] && w[1] - w[0] <= 1.0 / rate + 1e-12)
+    );
+    assert_eq!(traj.position(0).unwrap(), start);
+    assert_eq!(traj.position(n - 1).unwrap(), goal);
+    assert!(traj.velocity(0).unwrap().iter().all(|v| *v == 0.0));
+    assert!(traj.velocity(n - 1).unwrap().iter().all(|v| v.abs() < 1e-9));
+    for i in 0..n {
+        assert!(
+            world.is_valid(traj.position(i).unwrap()),
+            "sample {i} in collision"
+        );
+        for (j, vj) in traj.velocity(i).unwrap().iter().enumerate() {
+            assert!(vj.abs() <= vmax[j] * (1.0 + 1e-9), "reported velocity");
+        }
+    }
+    for i in 1..n {
+        let (a, b) = (traj.position(i - 1).unwrap(), traj.position(i).unwrap());
+        assert!(world.is_motion_valid(a, b), "chord {i} in collision");
+        let dt = times[i] - times[i - 1];
+        for j in 0..dof {
+            let fd = (b[j] - a[j]) / dt;
+            assert!(
+                fd.abs() <= vmax[j] * (1.0 + 1e-6) + 1e-9,
+                "velocity {fd} > {}",
+                vmax[j]
+            );
+        }
+    }
+    for i in 1..n - 1 {
+        let (t0, t1, t2) = (times[i - 1], times[i], times[i + 1]);
+        let (a, b, c) = (
+            traj.position(i - 1).unwrap(),
+            traj.position(i).unwrap(),
+            traj.position(i + 1).unwrap(),
+        );
+        for j in 0..dof {
+            let acc = 2.0 * ((c[j] - b[j]) / (t2 - t1) - (b[j] - a[j]) / (t1 - t0)) / (t2 - t0);
+            assert!(
+                acc.abs() <= amax[j] * (1.0 + 1e-6) + 1e-6,
+                "acceleration {acc} > {}",
+                amax[j]
+            );
+            let central = (c[j] - a[j]) / (t2 - t0);
+            let reported = traj.velocity(i).unwrap()[j];
+            assert!((central - reported).abs() <= amax[j] * (t2 - t0) + 1e-9);
+        }
+    }
+}
+
+#[test]
+fn blended_trajectory_respects_the_limits_and_beats_rest_to_rest() {
+    let np = narrow_passage();
+    let s7 = spheres(7, 10, 1.4, 21);
+    let b7 = cube(7, PI);
+    let (s, g) = blocked_pair(&s7, &b7, 3);
+    let cases = vec![
+        (np, cube(2, 1.0), vec![-0.8, -0.5], vec![0.8, -0.5]),
+        (s7, b7, s, g),
+    ];
+    for (world, bounds, start, goal) in cases {
+        let dof = world.dof;
+        let mut improved = 0;
+        for seed in 0..4 {
+            let mut planner = Planner::new(bounds.clone(), options(seed)).unwrap();
+            let mut path = planner.plan(&start, &goal, &world).unwrap().path;
+            shortcut(&mut path, &world, &ShortcutOptions::default()).unwrap();
+            let vmax: Vec<f64> = (0..dof).map(|j| 0.5 + 0.25 * j as f64).collect();
+            let amax: Vec<f64> = (0..dof).map(|j| 2.0 - 0.2 * j as f64).collect();
+            let limits = TimingLimits::new(vmax, amax).unwrap();
+            let rest = parameterize_trapezoidal(&path, &limits).unwrap();
+            let blended =
+                parameterize_blended(&path, &limits, &world, &BlendOptions::default()).unwrap();
+            assert_eq!(blended.waypoint_times().count(), path.len());
+            assert!(blended.duration() <= rest.duration() + 1e-9);
+            // Faster wherever a corner could be blended: always in the open
+            // 7-D space, in some runs of the narrow passage (where the
+            // corners hug the wall and the blends would cut into it).
+            if path.len() > 2 && blended.duration() < rest.duration() - 1e-6 {
+                improved += 1;
+            } else {
+                assert!(dof == 2, "7-D corners blend");
+            }
+            for rate in [100.0, 33.0] {
+                let traj = blended.resample(rate).unwrap();
+                assert_trajectory_ok(&traj, &world, &start, &goal, &limits, rate);
+            }
+            // A stop: at rest on the waypoint.
+            if path.len() > 2 {
+                let stops = BlendOptions {
+                    stops: vec![1],
+                    ..BlendOptions::default()
+                };
+                let stopped = parameterize_blended(&path, &limits, &world, &stops).unwrap();
+                let t1 = stopped.waypoint_times().nth(1).unwrap();
+                let (mut p, mut v) = (vec![0.0; dof], vec![0.0; dof]);
+                stopped.sample(t1, &mut p, &mut v).unwrap();
+                assert_eq!(p, path.waypoint(1).unwrap());
+                assert!(v.iter().all(|x| x.abs() < 1e-9));
+                let traj = stopped.resample(50.0).unwrap();
+                assert_trajectory_ok(&traj, &world, &start, &goal, &limits, 50.0);
+            }
+        }
+        assert!(improved >= 1, "no run got faster");
+    }
+}
+
+#[test]
+fn a_blend_that_would_collide_becomes_a_stop() {
+    // An L around the corner of a box at [0, 1] x [-1, 0]: the blend at the
+    // corner waypoint would cut into the box.
+    let world = World {
+        dof: 2,
+        obstacles: vec![Obstacle::Box {
+            lower: vec![0.0, -1.0],
+            upper: vec![1.0, 0.0],
+        }],
+    };
+    let corner = [-0.001, 0.001];
+    let path = JointPath::from_waypoints(2, [[-0.001, -0.9], corner, [0.9, 0.001]]).unwrap();
+    let limits = TimingLimits::uniform(2, 1.0, 1.0).unwrap();
+    let timed = parameterize_blended(&path, &limits, &world, &BlendOptions::default()).unwrap();
+    let t1 = timed.waypoint_times().nth(1).unwrap();
+    let (mut p, mut v) = ([0.0; 2], [0.0; 2]);
+    timed.sample(t1, &mut p, &mut v).unwrap();
+    assert_eq!(p, corner, "it stops at the corner");
+    let rest = parameterize_trapezoidal(&path, &limits).unwrap();
+    assert!((timed.duration() - rest.duration()).abs() < 1e-9);
+    let traj = timed.resample(100.0).unwrap();
+    assert_trajectory_ok(
+        &traj,
+        &world,
+        &[-0.001, -0.9],
+        &[0.9, 0.001],
+        &limits,
+        100.0,
+    );
+    // Far from the box the same corner blends.
+    let free = World {
+        dof: 2,
+        obstacles: vec![],
+    };
+    let blended = parameterize_blended(&path, &limits, &free, &BlendOptions::default()).unwrap();
+    assert!(blended.duration() < rest.duration() - 0.1);
+    // Bad options.
+    let bad = BlendOptions {
+        stops: vec![3],
+        ..BlendOptions::default()
+    };
+    assert!(parameterize_blended(&path, &limits, &free, &bad).is_err());
+    let bad = BlendOptions {
+        max_chord: 0.0,
+        ..BlendOptions::default()
+    };
+    assert!(parameterize_blended(&path, &limits, &free, &bad).is_err());
+    // A repeated waypoint is a rest and gets a time.
+    let repeated =
+        JointPath::from_waypoints(2, [[0.0, 0.0], [1.0, 0.0], [1.0, 0.0], [1.0, 1.0]]).unwrap();
+    let timed = parameterize_blended(&repeated, &limits, &free, &BlendOptions::default()).unwrap();
+    let times: Vec<f64> = timed.waypoint_times().collect();
+    assert_eq!(times.len(), 4);
+    assert_eq!(times[1], times[2]);
+    assert!((timed.duration() - 4.0).abs() < 1e-9);
+}

@@ -1,0 +1,302 @@
+#!/usr/bin/env python3
+"""Planning side by side: ARCADE's RRT-Connect vs OMPL's RRTConnect on the same problems.
+
+The BENCHMARKS.md section 2 workload (issue 4): MotionBenchMaker Fetch problems (group
+``arm_with_torso``, 8 DOF) and table-top problems (the gripper over the table of each embedded task
+scene, both ends by IK, seeded), with collision checks per second for context.
+
+1. Runs ``cargo run --release -p arcade-plan --example mbm_bench`` (ours: plans every problem, times
+   the plan, shortcuts, re-validates every returned path with the exact checker at 0.005 rad), which
+   also writes every problem (start, goal, held joints, scene) as JSON.
+2. Builds the Python extension (``cargo build --release -p arcade-py``, into ``CARGO_TARGET_DIR``;
+   the installed ``arcade`` package is not touched) and plans the same problems with OMPL's
+   RRTConnect (``pip install ompl``): default range, MoveIt-like per-state motion checking
+   (``setStateValidityCheckingResolution(0.005)``, MoveIt's default longest_valid_segment_fraction),
+   and OUR exact collision checker (``arcade._native.CollisionChecker``, parry3d) as its state
+   validity checker, called from Python. OMPL's returned paths are re-validated by the same exact
+   check. OMPL's time is the wall-clock time of ``SimpleSetup.solve`` (setup excluded), like ours.
+3. Prints one table: per set, ours vs OMPL (solved, median, p95) and the ratio of medians, with
+   VAMP's and OMPL's published numbers (BENCHMARKS.md) as fixed reference lines.
+
+Usage::
+
+    python scripts/bench_planning.py --mbm-dir DIR [--limit N] [--sets a,b] [--tabletop 100]
+        [--time-limit 1.0] [--ompl-time-limit 1.0] [--no-ompl] [--urdf FILE --srdf FILE]
+        [--package-dir DIR] [--out results.json]
+
+``DIR`` holds MotionBenchMaker sets (``<set>/sceneNNNN.yaml`` + ``requestNNNN.yaml``). Planning is
+one thread for both. On a shared machine, compare the ratios measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.machinery
+import importlib.util
+import json
+import math
+import os
+import pathlib
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+
+# Published numbers (BENCHMARKS.md section 2, measured by others, not in this run).
+PUBLISHED = [
+    ("VAMP (published, 679 MBM problems, 1e5 samples)", "635/679", "0.97 ms", "13.8 ms"),
+    ("VAMP (published, 679 MBM problems, 1e6 samples)", "668/679", "0.96 ms", "-"),
+    ("OMPL RRTConnect + per-state check (published, MoveIt's way)", "651/679", "32.2 ms", "1.23 s"),
+    ("VAMP (published, table-top)", "100%", "49-74 us", "190-258 us"),
+    ("OMPL RRTConnect + per-state check (published, table-top)", "-", "310-425 us", "1.2-1.9 ms"),
+]
+
+
+def target_dir() -> pathlib.Path:
+    return pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
+
+
+def run_ours(args: argparse.Namespace, json_path: pathlib.Path) -> dict:
+    cmd = ["cargo", "run", "--release", "-q", "-p", "arcade-plan", "--example", "mbm_bench", "--"]
+    if args.mbm_dir:
+        cmd += ["--mbm-dir", str(args.mbm_dir)]
+    if args.sets:
+        cmd += ["--sets", args.sets]
+    if args.limit:
+        cmd += ["--limit", str(args.limit)]
+    if args.urdf:
+        cmd += ["--urdf", str(args.urdf)]
+    for d in args.package_dir or []:
+        cmd += ["--package-dir", str(d)]
+    if args.srdf:
+        cmd += ["--srdf", str(args.srdf)]
+    cmd += ["--time-limit-ms", str(args.time_limit * 1e3), "--tabletop", str(args.tabletop)]
+    cmd += ["--seed", str(args.seed), "--json", str(json_path)]
+    if args.no_rates:
+        cmd += ["--no-rates"]
+    print("$", " ".join(cmd), flush=True)
+    subprocess.run(cmd, cwd=ROOT, check=True)
+    return json.loads(json_path.read_text())
+
+
+def load_native():
+    """The native module built from this checkout (not the installed one)."""
+    if os.environ.get("ARCADE_BENCH_INSTALLED"):
+        from arcade import _native
+
+        return _native
+    cmd = ["cargo", "build", "--release", "-q", "-p", "arcade-py"]
+    print("$", " ".join(cmd), flush=True)
+    subprocess.run(cmd, cwd=ROOT, check=True)
+    lib = target_dir() / "release" / "lib_native.so"
+    if not lib.exists():
+        sys.exit(f"bench_planning: {lib} was not built")
+    loader = importlib.machinery.ExtensionFileLoader("_native", str(lib))
+    spec = importlib.util.spec_from_file_location("_native", lib, loader=loader)
+    module = importlib.util.module_from_spec(spec)
+    loader.exec_module(module)
+    return module
+
+
+def run_ompl(native, report: dict, args: argparse.Namespace) -> dict[tuple[str, str], dict]:
+    import numpy as np
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.setLogLevel(ou.LogLevel.LOG_WARN)
+    cfg = report["config"]
+    if cfg.get("urdf"):
+        robot = native.Robot.from_urdf(cfg["urdf"], package_dirs=cfg.get("package_dirs") or None)
+    else:
+        robot = native.Robot.fetch()
+    srdf = cfg.get("srdf")
+    problems = report.get("mbm", []) + report.get("tabletop", [])
+    results: dict[tuple[str, str], dict] = {}
+    t_start = time.perf_counter()
+    for n, p in enumerate(problems):
+        group = robot.group(p["group"], tip=p["tip"], held=p["held"])
+        scene = p["scene_file"] or p["embedded_scene"]
+        checker = native.CollisionChecker(robot, group, scene, srdf)
+        dof = group.dof
+        lower = np.where(np.isfinite(group.lower), group.lower, -np.pi)
+        upper = np.where(np.isfinite(group.upper), group.upper, np.pi)
+        space = ob.RealVectorStateSpace(dof)
+        bounds = ob.RealVectorBounds(dof)
+        for i in range(dof):
+            # The planner's tolerance: MotionBenchMaker values overshoot +-pi by 2.5e-6.
+            bounds.setLow(i, float(lower[i]) - 1e-5)
+            bounds.setHigh(i, float(upper[i]) + 1e-5)
+        space.setBounds(bounds)
+        ss = og.SimpleSetup(space)
+        calls = [0]
+
+        def valid(s, dof=dof, checker=checker, calls=calls):
+            calls[0] += 1
+            return checker.is_valid(np.array([s[i] for i in range(dof)]))
+
+        ss.setStateValidityChecker(valid)
+        si = ss.getSpaceInformation()
+        si.setStateValidityCheckingResolution(0.005)
+        start, goal = space.allocState(), space.allocState()
+        for i in range(dof):
+            start[i] = p["start"][i]
+            goal[i] = p["goal"][i]
+        ss.setStartAndGoalStates(start, goal)
+        planner = og.RRTConnect(si)
+        ss.setPlanner(planner)
+        ss.setup()
+        t0 = time.perf_counter()
+        ss.solve(args.ompl_time_limit)
+        elapsed = time.perf_counter() - t0
+        solved = bool(ss.haveExactSolutionPath())
+        valid_path = None
+        if solved:
+            path = ss.getSolutionPath()
+            pts = np.array(
+                [[path.getState(k)[i] for i in range(dof)] for k in range(path.getStateCount())]
+            )
+            valid_path = bool(checker.check_path(pts, 0.005))
+        results[(p["set"], p["id"])] = {
+            "solved": solved,
+            "plan_s": elapsed if solved else None,
+            "valid": valid_path,
+            "checks": calls[0],
+        }
+        if (n + 1) % 25 == 0:
+            print(
+                f"  OMPL: {n + 1}/{len(problems)} problems, {time.perf_counter() - t_start:.0f} s",
+                flush=True,
+            )
+    return results
+
+
+def fmt(s: float | None) -> str:
+    if s is None or math.isnan(s):
+        return "-"
+    if s < 1e-3:
+        return f"{s * 1e6:.0f} us"
+    if s < 1.0:
+        return f"{s * 1e3:.2f} ms"
+    return f"{s:.2f} s"
+
+
+def pct(v: list[float], p: float) -> float | None:
+    if not v:
+        return None
+    v = sorted(v)
+    return v[min(len(v) - 1, round((len(v) - 1) * p))]
+
+
+def table(report: dict, ompl: dict | None) -> str:
+    rows = []
+    problems = report.get("mbm", []) + report.get("tabletop", [])
+    sets = list(dict.fromkeys(p["set"] for p in problems))
+    mbm_sets = [s for s in sets if s != "table_top"]
+    groups = [(s, [s]) for s in sets]
+    if len(mbm_sets) > 1:
+        groups.insert(len(mbm_sets), ("all MBM", mbm_sets))
+    head = (
+        "| set | problems | ours solved | ours median | ours p95 | ours paths exact-valid "
+        "| OMPL solved | OMPL median | OMPL p95 | OMPL paths exact-valid "
+        "| OMPL/ours median | OMPL/ours median, both solved |"
+    )
+    rows.append(head)
+    rows.append("|" + "---|" * 12)
+    for name, members in groups:
+        ps = [p for p in problems if p["set"] in members]
+        ours = [p["plan_s"] for p in ps if p["plan_s"] is not None]
+        ours_valid = sum(1 for p in ps if p["valid"])
+        cells = [name, str(len(ps)), str(len(ours)), fmt(pct(ours, 0.5)), fmt(pct(ours, 0.95))]
+        cells.append(f"{ours_valid}/{len(ours)}")
+        if ompl is not None:
+            rs = [ompl[(p["set"], p["id"])] for p in ps]
+            ot = [r["plan_s"] for r in rs if r["solved"]]
+            ov = sum(1 for r in rs if r["valid"])
+            both = [
+                (ompl[(p["set"], p["id"])]["plan_s"], p["plan_s"])
+                for p in ps
+                if p["plan_s"] is not None and ompl[(p["set"], p["id"])]["solved"]
+            ]
+            ratio = (pct(ot, 0.5) / pct(ours, 0.5)) if ot and ours else None
+            ratio_both = statistics.median(o / u for o, u in both) if both else None
+            cells += [str(len(ot)), fmt(pct(ot, 0.5)), fmt(pct(ot, 0.95)), f"{ov}/{len(ot)}"]
+            cells += [
+                f"{ratio:.1f}x" if ratio else "-",
+                f"{ratio_both:.1f}x" if ratio_both else "-",
+            ]
+        else:
+            cells += ["(not run)"] * 4 + ["-", "-"]
+        rows.append("| " + " | ".join(cells) + " |")
+    for label, solved, med, p95 in PUBLISHED:
+        rows.append(f"| {label} | - | {solved} | {med} | {p95} | - | - | - | - | - | - | - |")
+    return "\n".join(rows)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--mbm-dir", type=pathlib.Path, help="MotionBenchMaker problem sets")
+    ap.add_argument("--sets", help="comma-separated set folder names (default: all)")
+    ap.add_argument("--limit", type=int, default=0, help="problems per set (default: all)")
+    ap.add_argument("--tabletop", type=int, default=100, help="table-top problems (0: none)")
+    ap.add_argument(
+        "--urdf",
+        type=pathlib.Path,
+        default=ROOT / "crates/arcade-core/assets/fetch.urdf",
+        help="robot description, read at run time by both planners (default: the embedded "
+        "Fetch's file, so that both see the same geometry even when it changed after a build)",
+    )
+    ap.add_argument("--package-dir", type=pathlib.Path, action="append")
+    ap.add_argument("--srdf", type=pathlib.Path)
+    ap.add_argument("--time-limit", type=float, default=1.0, help="our per-plan limit (s)")
+    ap.add_argument("--ompl-time-limit", type=float, default=1.0, help="OMPL's per-plan limit (s)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-ompl", action="store_true", help="skip the OMPL column")
+    ap.add_argument("--no-rates", action="store_true", help="skip collision checks per second")
+    ap.add_argument("--out", type=pathlib.Path, help="write all results as JSON")
+    args = ap.parse_args()
+
+    with tempfile.TemporaryDirectory() as tmp:
+        report = run_ours(args, pathlib.Path(tmp) / "ours.json")
+
+    ompl = None
+    if not args.no_ompl:
+        try:
+            import ompl as _ompl  # noqa: F401
+        except ImportError:
+            print(
+                "OMPL is not installed (pip install ompl): the OMPL column is skipped", flush=True
+            )
+        else:
+            native = load_native()
+            n = len(report.get("mbm", [])) + len(report.get("tabletop", []))
+            print(
+                f"\nOMPL RRTConnect on the same {n} problems (limit {args.ompl_time_limit} s each)",
+                flush=True,
+            )
+            ompl = run_ompl(native, report, args)
+
+    print("\n## Planning, side by side (one thread; times are wall-clock per plan)\n")
+    print(table(report, ompl))
+    if args.out:
+        out = {
+            "ours": report,
+            "ompl": None
+            if ompl is None
+            else [{"set": k[0], "id": k[1], **v} for k, v in ompl.items()],
+        }
+        args.out.write_text(json.dumps(out))
+        print(f"\nwrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # OMPL's nanobind bindings print reference-leak reports at interpreter exit; skip them.
+    os._exit(0)
