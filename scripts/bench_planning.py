@@ -37,6 +37,7 @@ import json
 import math
 import os
 import pathlib
+import shutil
 import statistics
 import subprocess
 import sys
@@ -44,6 +45,7 @@ import tempfile
 import time
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
+DEFAULT_URDF = ROOT / "crates/arcade-core/assets/fetch.urdf"
 
 # Published numbers (BENCHMARKS.md section 2, measured by others, not in this run).
 PUBLISHED = [
@@ -107,7 +109,8 @@ def run_ompl(native, report: dict, args: argparse.Namespace) -> dict[tuple[str, 
     from ompl import geometric as og
     from ompl import util as ou
 
-    ou.setLogLevel(ou.LogLevel.LOG_WARN)
+    # Invalid starts and goals are counted in the table; OMPL need not log each one.
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
     cfg = report["config"]
     if cfg.get("urdf"):
         robot = native.Robot.from_urdf(cfg["urdf"], package_dirs=cfg.get("package_dirs") or None)
@@ -247,7 +250,7 @@ def main() -> None:
     ap.add_argument(
         "--urdf",
         type=pathlib.Path,
-        default=ROOT / "crates/arcade-core/assets/fetch.urdf",
+        default=DEFAULT_URDF,
         help="robot description, read at run time by both planners (default: the embedded "
         "Fetch's file, so that both see the same geometry even when it changed after a build)",
     )
@@ -261,8 +264,13 @@ def main() -> None:
     ap.add_argument("--out", type=pathlib.Path, help="write all results as JSON")
     args = ap.parse_args()
 
-    with tempfile.TemporaryDirectory() as tmp:
-        report = run_ours(args, pathlib.Path(tmp) / "ours.json")
+    tmp = tempfile.TemporaryDirectory()
+    if args.urdf == DEFAULT_URDF:
+        # Both planners read one snapshot: the file may be edited while the benchmark runs.
+        snapshot = pathlib.Path(tmp.name) / "fetch.urdf"
+        shutil.copyfile(args.urdf, snapshot)
+        args.urdf = snapshot
+    report = run_ours(args, pathlib.Path(tmp.name) / "ours.json")
 
     ompl = None
     if not args.no_ompl:
@@ -292,6 +300,7 @@ def main() -> None:
         }
         args.out.write_text(json.dumps(out))
         print(f"\nwrote {args.out}")
+    tmp.cleanup()
 
 
 if __name__ == "__main__":

@@ -7,15 +7,12 @@ the official reader.
 
 import json
 import math
-import os
-import pathlib
 import subprocess
 
 import pytest
 from mcap_ros2.reader import read_ros2_messages
 from mcap_ros2.writer import Writer
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
 ARM = [
     "shoulder_pan_joint",
     "shoulder_lift_joint",
@@ -47,17 +44,8 @@ JOINT_STATE_DEF = "\n".join(
 )
 
 
-@pytest.fixture(scope="module")
-def cli():
-    exe = os.environ.get("ARCADE_CLI")
-    if exe:
-        return exe
-    subprocess.run(["cargo", "build", "-q", "-p", "arcade-cli"], cwd=ROOT, check=True)
-    return str(ROOT / "target" / "debug" / "arcade-cli")
-
-
 def run(cli, *args):
-    return subprocess.run([cli, *map(str, args)], capture_output=True, text=True)
+    return subprocess.run([cli, *map(str, args)], check=False, capture_output=True, text=True)
 
 
 def arm_q(t):
@@ -78,7 +66,10 @@ def write_bag(path, steps, rate=100.0, topic="/joint_states", mutate=None):
             names, pos = names[rot:] + names[:rot], pos[rot:] + pos[:rot]
             stamp_ns = 1_000_000_000 + int(round(t * 1e9))
             msg = {
-                "header": {"stamp": {"sec": stamp_ns // 10**9, "nanosec": stamp_ns % 10**9}, "frame_id": ""},
+                "header": {
+                    "stamp": {"sec": stamp_ns // 10**9, "nanosec": stamp_ns % 10**9},
+                    "frame_id": "",
+                },
                 "name": names,
                 "position": pos,
                 "velocity": [],
@@ -122,9 +113,9 @@ def test_keyposes_explain_each_choice(cli, tmp_path):
     assert abs(grasp["xyz"][0] - 0.68) < 0.02 and abs(grasp["xyz"][1] - 0.18) < 0.02
     table = run(cli, "keyposes", out)
     assert "grasp: the gripper closes" in table.stdout
-    # The stored key poses are the detector's.
+    # The stored key poses are the detector's, each step once.
     info = json.loads(run(cli, "inspect", out, "--json").stdout)
-    assert info["episodes"][0]["key_poses"] == len(keys)
+    assert info["episodes"][0]["key_poses"] == len({k["index"] for k in keys})
 
 
 def test_a_bag_from_the_official_writer_imports(cli, tmp_path):
@@ -202,10 +193,22 @@ def drop_elbow(k, msg):
         (lambda p: write_bag(p, 50, topic="/other"), "/joint_states"),
         (lambda p: write_bag(p, 50, mutate=drop_elbow), "elbow_flex_joint"),
         (lambda p: write_bag(p, 50, mutate=nan_at_20), "NaN in message 20"),
-        (lambda p: write_bag(p, 80, mutate=backwards_at_50), "timestamps do not increase: message 50"),
+        (
+            lambda p: write_bag(p, 80, mutate=backwards_at_50),
+            "timestamps do not increase: message 50",
+        ),
         (lambda p: write_bag(p, 0), "/joint_states"),
     ],
-    ids=["empty-file", "truncated-mcap", "malformed-csv", "no-joint-states", "missing-joint", "nan", "backwards", "no-messages"],
+    ids=[
+        "empty-file",
+        "truncated-mcap",
+        "malformed-csv",
+        "no-joint-states",
+        "missing-joint",
+        "nan",
+        "backwards",
+        "no-messages",
+    ],
 )
 def test_bad_input_exits_2_with_one_line_and_no_output(cli, tmp_path, make, needle):
     bad = tmp_path / "bag.mcap"

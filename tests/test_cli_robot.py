@@ -1,8 +1,6 @@
 """End to end: the `arcade-cli robot` binary and the Python package agree, and bad input exits 2."""
 
 import json
-import os
-import pathlib
 import subprocess
 
 import numpy as np
@@ -10,20 +8,9 @@ import pytest
 
 import arcade
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def cli():
-    exe = os.environ.get("ARCADE_CLI")
-    if exe:
-        return exe
-    subprocess.run(["cargo", "build", "-q", "-p", "arcade-cli"], cwd=ROOT, check=True)
-    return str(ROOT / "target" / "debug" / "arcade-cli")
-
 
 def run(cli, *args):
-    return subprocess.run([cli, *args], capture_output=True, text=True)
+    return subprocess.run([cli, *args], check=False, capture_output=True, text=True)
 
 
 def test_robot_json_matches_python_fk(cli):

@@ -2,27 +2,14 @@
 with the official ROS 2 MCAP reader, and their bad-input handling."""
 
 import json
-import os
-import pathlib
 import subprocess
 
 import pytest
 from mcap_ros2.reader import read_ros2_messages
 
-ROOT = pathlib.Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def cli():
-    exe = os.environ.get("ARCADE_CLI")
-    if exe:
-        return exe
-    subprocess.run(["cargo", "build", "-q", "-p", "arcade-cli"], cwd=ROOT, check=True)
-    return str(ROOT / "target" / "debug" / "arcade-cli")
-
 
 def run(cli, *args, **kw):
-    return subprocess.run([cli, *map(str, args)], capture_output=True, text=True, **kw)
+    return subprocess.run([cli, *map(str, args)], check=False, capture_output=True, text=True, **kw)
 
 
 def episodes(path):
@@ -62,7 +49,20 @@ def test_generate_writes_candidates_that_keep_the_key_poses(cli, demo, tmp_path)
 
 def test_scale_on_the_embedded_default_marks_roles(cli, tmp_path):
     out = tmp_path / "scale.mcap"
-    r = run(cli, "scale", "--beta", "1.05", "--task", "reach", "--target", "3", "--review-count", "6", "-o", out)
+    r = run(
+        cli,
+        "scale",
+        "--beta",
+        "1.05",
+        "--task",
+        "reach",
+        "--target",
+        "3",
+        "--review-count",
+        "6",
+        "-o",
+        out,
+    )
     assert r.returncode == 0, r.stderr
     assert "rule-based reviewer" in r.stderr  # says which rule formed the accepted set
     eps = episodes(out)
@@ -79,7 +79,22 @@ def test_scale_on_the_embedded_default_marks_roles(cli, tmp_path):
     assert info["meta"]["extra"]["counts"] == {"original": 1, "accepted": n_acc, "scaled": 3}
     # Two threads or one: the same file contents.
     one = tmp_path / "one.mcap"
-    r = run(cli, "scale", "--beta", "1.05", "--task", "reach", "--target", "3", "--review-count", "6", "--threads", "1", "-o", one)
+    r = run(
+        cli,
+        "scale",
+        "--beta",
+        "1.05",
+        "--task",
+        "reach",
+        "--target",
+        "3",
+        "--review-count",
+        "6",
+        "--threads",
+        "1",
+        "-o",
+        one,
+    )
     assert r.returncode == 0, r.stderr
     a = [list(m.ros_msg.position) for m in read_ros2_messages(str(out), topics=["/joint_states"])]
     b = [list(m.ros_msg.position) for m in read_ros2_messages(str(one), topics=["/joint_states"])]
@@ -90,7 +105,20 @@ def test_scale_with_an_accepted_file(cli, demo, tmp_path):
     cand = tmp_path / "cand.mcap"
     assert run(cli, "generate", demo, "-n", "4", "-o", cand).returncode == 0
     out = tmp_path / "scale.mcap"
-    r = run(cli, "scale", "--beta", "1.05", "--demo", demo, "--accepted", cand, "--target", "2", "-o", out)
+    r = run(
+        cli,
+        "scale",
+        "--beta",
+        "1.05",
+        "--demo",
+        demo,
+        "--accepted",
+        cand,
+        "--target",
+        "2",
+        "-o",
+        out,
+    )
     assert r.returncode == 0, r.stderr
     eps = episodes(out)
     # Scaled candidates start after the reviewed ones of the same seed.
@@ -119,7 +147,21 @@ def test_scale_refuses_an_accepted_set_of_other_joints(cli, demo, tmp_path):
     # A dataset of the arm_with_torso group is not an accepted set for an arm demo.
     bag = tmp_path / "k.bag.mcap"
     other = tmp_path / "other.mcap"
-    assert run(cli, "demo", "--task", "reach", "--source", "kinesthetic", "--save-bag", bag, "-o", tmp_path / "k.mcap").returncode == 0
+    assert (
+        run(
+            cli,
+            "demo",
+            "--task",
+            "reach",
+            "--source",
+            "kinesthetic",
+            "--save-bag",
+            bag,
+            "-o",
+            tmp_path / "k.mcap",
+        ).returncode
+        == 0
+    )
     r = run(cli, "import", bag, "--group", "arm_with_torso", "-o", other)
     assert r.returncode == 0, r.stderr
     out = tmp_path / "scale.mcap"

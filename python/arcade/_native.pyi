@@ -72,7 +72,11 @@ class Group:
 
 class CollisionChecker:
     def __init__(
-        self, robot: Robot, group: Group, scene: str | PathLike[str], srdf: str | PathLike[str] | None = None
+        self,
+        robot: Robot,
+        group: Group,
+        scene: str | PathLike[str],
+        srdf: str | PathLike[str] | None = None,
     ) -> None: ...
     @property
     def dof(self) -> int: ...

@@ -31,9 +31,7 @@ def generate(
     ``seconds``, ``phases``. Raises :class:`arcade.PlanningError` or :class:`arcade.InputError`
     (e.g. no candidate could be planned, a demo in collision), :class:`arcade.FileError`.
     """
-    text = _native.generate_json(
-        demo, output, count, seed, first_index, scene, min_gap, max_gap
-    )
+    text = _native.generate_json(demo, output, count, seed, first_index, scene, min_gap, max_gap)
     return json.loads(text)
 
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping, Sequence
-from typing import Optional, Union
+from typing import Union
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -95,7 +95,7 @@ class Group:
     def ik(
         self,
         target: ArrayLike,
-        seed: Optional[ArrayLike] = None,
+        seed: ArrayLike | None = None,
         position_tolerance_m: float = 1e-3,
         rotation_tolerance_rad: float = 1e-2,
         max_attempts: int = 40,
@@ -110,7 +110,9 @@ class Group:
         """
         t = np.ascontiguousarray(target, dtype=np.float64)
         s = None if seed is None else _f64(seed, 1)
-        return self._g.ik(t, s, position_tolerance_m, rotation_tolerance_rad, max_attempts, rng_seed)
+        return self._g.ik(
+            t, s, position_tolerance_m, rotation_tolerance_rad, max_attempts, rng_seed
+        )
 
     def __repr__(self) -> str:
         return repr(self._g)
@@ -123,18 +125,18 @@ class Robot:
         self._r = native
 
     @classmethod
-    def fetch(cls) -> "Robot":
+    def fetch(cls) -> Robot:
         """The embedded Fetch description."""
         return cls(_native.Robot.fetch())
 
     @classmethod
-    def from_urdf(cls, path: PathLike, package_dirs: Optional[Sequence[PathLike]] = None) -> "Robot":
+    def from_urdf(cls, path: PathLike, package_dirs: Sequence[PathLike] | None = None) -> Robot:
         """Loads a URDF file; ``package_dirs`` are searched for ``package://`` meshes."""
         dirs = None if package_dirs is None else [os.fspath(p) for p in package_dirs]
         return cls(_native.Robot.from_urdf(os.fspath(path), dirs))
 
     @classmethod
-    def from_urdf_string(cls, text: str) -> "Robot":
+    def from_urdf_string(cls, text: str) -> Robot:
         """Parses URDF text."""
         return cls(_native.Robot.from_urdf_string(text))
 
@@ -167,7 +169,7 @@ class Robot:
         return self._r.group_names()
 
     def group(
-        self, name: str, tip: Optional[str] = None, held: Optional[Mapping[str, float]] = None
+        self, name: str, tip: str | None = None, held: Mapping[str, float] | None = None
     ) -> Group:
         """Planning group ``name``, optionally with another tip link; joints outside
         the group are held at ``held[joint]`` (default 0)."""

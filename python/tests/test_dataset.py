@@ -108,7 +108,8 @@ def test_native_reader_and_read_dataset_agree_with_load(demo_file):
 def test_key_poses_match_the_cli_and_waypoints_keep_them(demo_file):
     ds = arcade.load_dataset(demo_file)
     keys = arcade.detect_key_poses(ds.episodes[0])
-    assert sorted(k["index"] for k in keys) == sorted(ds.episode_meta[0]["key_pose_indices"])
+    # The file stores each key-pose step once (a step can be a grasp and a corner).
+    assert sorted({k["index"] for k in keys}) == ds.episode_meta[0]["key_pose_indices"]
     assert {k["reason"] for k in keys} >= {"grasp", "release"}
     corner = [k for k in keys if k["reason"] == "corner"]
     assert all(k["angle_rad"] > 0 and k["density_m"] >= 0 for k in corner)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from arcade import _native
 
 RTOL = 1e-12

@@ -1,9 +1,8 @@
 //! `arcade-cli robot`: inspect a robot model.
 
-use std::collections::HashMap;
 use std::path::PathBuf;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use arcade_core::group::{load_group, planning_groups};
 use arcade_core::ik::{IkOptions, IkSolver, IkTarget};
 use arcade_core::package::PackageResolver;
@@ -77,17 +76,7 @@ pub fn load_robot(urdf: Option<&PathBuf>, package_dirs: &[String]) -> Result<Rob
 pub fn run(args: &RobotArgs) -> Result<()> {
     let robot = load_robot(args.urdf.as_ref(), &args.package_dirs)?;
     let groups = planning_groups(&robot);
-    let mut held = HashMap::new();
-    for h in &args.hold {
-        let (name, value) = h
-            .split_once('=')
-            .with_context(|| format!("--hold '{h}': expected NAME=VALUE"))?;
-        let value: f64 = value
-            .trim()
-            .parse()
-            .with_context(|| format!("--hold '{h}': '{value}' is not a number"))?;
-        held.insert(name.trim().to_owned(), value);
-    }
+    let held = crate::common::parse_hold(&args.hold)?;
     let group_name = match (&args.group, groups.first()) {
         (Some(g), _) => g.clone(),
         (None, Some(g)) => g.name.clone(),

@@ -678,6 +678,25 @@ fn rates(label: &str, world: &World, chain: &KinematicChain, seed: u64) -> Value
         }
     }
     let mut rows = Vec::new();
+    let fixed = world.fast.fixed_collisions();
+    println!(
+        "{label}: fast checker {} moving spheres, {} obstacles; {} of {} uniform samples found \
+         free by it; contacts of fixed links (every configuration invalid): {}",
+        world.fast.moving_sphere_count(),
+        world.fast.obstacle_count(),
+        free.len() / dof,
+        guard,
+        if fixed.is_empty() {
+            "none".to_owned()
+        } else {
+            format!(
+                "{} (first: '{}' - '{}')",
+                fixed.len(),
+                fixed[0].link,
+                fixed[0].other
+            )
+        }
+    );
     println!(
         "| scene, group | set | checker | M configs per CPU-second | M configs per wall-second |"
     );
