@@ -26,8 +26,23 @@ venv="${ARCADE_VENV:-.venv}"
 if [ ! -x "$venv/bin/python" ]; then
     python3 -m venv "$venv"
 fi
+# Large wheels (torch pulls ~5 GB of CUDA libraries from PyPI) sometimes lose their connection half
+# way: resume each download many times, and retry the whole install a few times (finished wheels
+# stay in pip's cache, so a retry only fetches what is missing).
+pip_install() {
+    local attempt
+    for attempt in 1 2 3 4; do
+        if "$venv/bin/python" -m pip install --quiet --timeout 60 --resume-retries 30 "$@"; then
+            return 0
+        fi
+        echo "pip install failed (attempt $attempt of 4); retrying" >&2
+        sleep 5
+    done
+    echo "error: pip install $* failed 4 times" >&2
+    return 1
+}
 "$venv/bin/python" -m pip install --quiet --upgrade pip
-"$venv/bin/python" -m pip install --quiet ".[test]"
+pip_install ".[test]"
 
 echo "== pytest"
 # Run from outside the source tree so the installed package is the one tested.

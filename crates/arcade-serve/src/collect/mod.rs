@@ -1,0 +1,1 @@
+//! Live AR collection (issue 10). Being built.

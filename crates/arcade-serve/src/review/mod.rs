@@ -1,0 +1,1 @@
+//! The browser review of candidates (issue 8). Being built.
