@@ -16,8 +16,19 @@ Each measurement runs in a fresh subprocess so that the thread count is fixed fr
 ``RAYON_NUM_THREADS`` for ours, ``OMP_NUM_THREADS`` (and ``parallel=threads > 1``) for
 dtaidistance.
 
+Columns: cells/s, seconds (best of ``--reps``), the ratio to dtaidistance at the same thread
+count, and for our rows the fraction of the per-thread arithmetic ceiling (``--ceiling`` cells/s
+per thread, default BENCHMARKS.md's 2.75e9 for f64 AVX-512 at D = 8; the Rust example
+``examples/dtw_throughput.rs`` of arcade-dtw measures it on the machine at hand). After the table,
+the 2-thread / 1-thread speed-up of each implementation.
+
+``cells/CPU-s`` divides by the process's CPU time instead (all its threads): on a machine that
+other work keeps busy it estimates the rate per core that a quiet machine would give (at one
+thread; with more threads it also counts time spent waiting for work). The wall-clock columns
+are the ones to quote for a quiet machine; say which one a figure is.
+
 Usage: ``python scripts/bench_dtw.py [--lengths 100,200,400] [--candidates 2000] [--accepted 12]
-[--dims 8] [--threads 1,2] [--reps 2]``. Needs the built ``arcade`` package and dtaidistance
+[--dims 8] [--threads 1,2] [--reps 2] [--ceiling 2.75e9]``. Needs the built ``arcade`` package and dtaidistance
 (``pip install dtaidistance``).
 """
 
@@ -50,13 +61,15 @@ def workload(
     return acc, cands
 
 
-def best_time(reps: int, fn) -> float:
-    best = float("inf")
+def best_time(reps: int, fn) -> tuple[float, float]:
+    """(best wall-clock seconds, best CPU seconds of the whole process) over ``reps`` runs."""
+    best, best_cpu = float("inf"), float("inf")
     for _ in range(reps):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
         best = min(best, time.perf_counter() - t)
-    return best
+        best_cpu = min(best_cpu, time.process_time() - c)
+    return best, best_cpu
 
 
 def worker(args: argparse.Namespace) -> None:
@@ -76,7 +89,7 @@ def worker(args: argparse.Namespace) -> None:
         def run() -> None:
             holder["out"] = _native.dtw_validate(acc, cands, beta, 7, early_abandon=abandon)
 
-        secs = best_time(args.reps, run)
+        secs, cpu = best_time(args.reps, run)
         out = holder["out"]
         cells = n * (h - 1) * cells_per_dtw
         note = f"{100 * out['accepted'].mean():.0f}% accepted"
@@ -95,10 +108,10 @@ def worker(args: argparse.Namespace) -> None:
                 series, ndim=args.dims, block=block, compact=True, parallel=args.threads > 1
             )
 
-        secs = best_time(args.reps, run)
+        secs, cpu = best_time(args.reps, run)
         cells = n * h * cells_per_dtw
         result["note"] = f"{len(holder['d'])} distances"
-    result.update(seconds=secs, cells=float(cells))
+    result.update(seconds=secs, cpu_seconds=cpu, cells=float(cells))
     print(json.dumps(result))
 
 
@@ -142,6 +155,7 @@ def main() -> None:
     p.add_argument("--threads", default="1,2")
     p.add_argument("--reps", type=int, default=2)
     p.add_argument("--seed", type=int, default=2024)
+    p.add_argument("--ceiling", type=float, default=2.75e9)
     p.add_argument("--worker", choices=IMPLEMENTATIONS, help=argparse.SUPPRESS)
     p.add_argument("--length", type=int, help=argparse.SUPPRESS)
     args = p.parse_args()
@@ -154,33 +168,56 @@ def main() -> None:
     thread_counts = [int(x) for x in args.threads.split(",")]
     print(
         f"workload: N = {args.candidates} candidates x H = {args.accepted} accepted, "
-        f"D = {args.dims}, random walks (seed {args.seed}); best of {args.reps}"
+        f"D = {args.dims}, random walks (seed {args.seed}); best of {args.reps}; "
+        f"load average at the start: {', '.join(f'{x:.2f}' for x in os.getloadavg())}"
     )
     header = (
         f"{'length':>6}  {'implementation':<24} {'threads':>7} {'cells/s':>10} "
-        f"{'seconds':>8} {'vs dtai':>8}  notes"
+        f"{'seconds':>8} {'vs dtai':>8} {'ceiling':>8} {'cells/CPU-s':>11} {'vs dtai':>8}  notes"
     )
     print(header)
     print("-" * len(header))
+    rates: dict[tuple[int, str, int], float] = {}
     for length in lengths:
         for threads in thread_counts:
             rows = {impl: measure(args, impl, threads, length) for impl in IMPLEMENTATIONS}
             dtai = rows["dtaidistance"]
             dtai_rate = dtai["cells"] / dtai["seconds"] if "error" not in dtai else None
+            dtai_cpu = dtai["cells"] / dtai["cpu_seconds"] if "error" not in dtai else None
             for impl, r in rows.items():
                 if "error" in r:
                     print(f"{length:>6}  {impl:<24} {threads:>7}  failed: {r['error']}")
                     continue
                 rate = r["cells"] / r["seconds"]
+                rates[(length, impl, threads)] = rate
                 ratio = f"{rate / dtai_rate:.1f}x" if dtai_rate else "-"
+                ceil = (
+                    f"{100 * rate / (args.ceiling * threads):.0f}%"
+                    if impl.startswith("arcade")
+                    else "-"
+                )
+                cpu_rate = r["cells"] / r["cpu_seconds"]
+                cpu_ratio = f"{cpu_rate / dtai_cpu:.1f}x" if dtai_cpu else "-"
                 print(
                     f"{length:>6}  {impl:<24} {threads:>7} {rate:>10.3e} "
-                    f"{r['seconds']:>8.3f} {ratio:>8}  {r['note']}"
+                    f"{r['seconds']:>8.3f} {ratio:>8} {ceil:>8} {cpu_rate:>11.3e} "
+                    f"{cpu_ratio:>8}  {r['note']}"
                 )
     print(
         "cells: n*m per DTW; N*(H-1) DTWs for Algorithm 2 (full work also when abandoning), "
-        "N*H for the dtaidistance block."
+        "N*H for the dtaidistance block; ceiling: fraction of threads x --ceiling "
+        f"({args.ceiling:.3g} cells/s per thread)."
     )
+    if len(thread_counts) > 1:
+        lo, hi = min(thread_counts), max(thread_counts)
+        parts = []
+        for length in lengths:
+            for impl in IMPLEMENTATIONS:
+                a, b = rates.get((length, impl, lo)), rates.get((length, impl, hi))
+                if a and b:
+                    parts.append(f"{length} {impl}: {b / a:.2f}x")
+        print(f"speed-up {hi} vs {lo} threads: " + "; ".join(parts))
+    print(f"load average at the end: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
 if __name__ == "__main__":

@@ -33,6 +33,9 @@ def test_generate_writes_candidates_that_keep_the_key_poses(cli, demo, tmp_path)
     assert r.returncode == 0, r.stderr
     assert "candidates planned" in r.stdout
     eps = episodes(out)
+    # The demonstration first (role original), then the candidates.
+    assert eps[0]["role"] == "original" and eps[0]["id"] == "reach-ar"
+    eps = eps[1:]
     assert 1 <= len(eps) <= 4
     demo_keys = episodes(demo)[0]["key_pose_indices"]
     for e in eps:

@@ -9,7 +9,10 @@ Cloning policy is trained on them. The heavy lifting is in Rust
 - :mod:`arcade.policy` (``GaussianMLP``), :mod:`arcade.train` (``arcade-train``): the BC
   policy and its trainer (``pip install 'arcade[train]'``);
 - :mod:`arcade.export` (``arcade-export``): robomimic HDF5 and LeRobot v3.0 datasets
-  (``pip install 'arcade[export]'``).
+  (``pip install 'arcade[export]'``);
+- :mod:`arcade.sim`: the tasks in MuJoCo, rollouts, replays, Task Completion Error
+  (``pip install 'arcade[sim]'``); :mod:`arcade.study` (``arcade-study``): the paper's study
+  (``pip install 'arcade[study]'``).
 
 Native parallel work (rayon) is safe in forked children such as torch DataLoader
 workers: the extension module gives each process its own thread pool.
@@ -38,7 +41,7 @@ from arcade.errors import (
     UrdfError,
     ValidationError,
 )
-from arcade.generation import generate, scale
+from arcade.generation import generate, merge, scale
 from arcade.robot import Group, Robot
 
 __version__: str = _native.__version__
@@ -79,6 +82,7 @@ __all__ = [
     "generate",
     "load_dataset",
     "make_episode",
+    "merge",
     "sample_waypoints",
     "scale",
     "split_episodes",

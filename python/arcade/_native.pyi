@@ -1,5 +1,5 @@
 # Type stubs of the native module (crates/arcade-py). tests/test_stubs.py keeps them in line.
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -197,4 +197,53 @@ def scale_json(
     review_count: int = 12,
     scene: str | None = None,
     resume: bool = False,
+    shard: tuple[int, int] | None = None,
+    batch_size: int | None = None,
+    progress: Callable[[str], object] | None = None,
 ) -> str: ...
+def merge_json(
+    shards: list[str | PathLike[str]],
+    output: str | PathLike[str],
+    require_all: bool = True,
+) -> str: ...
+def task_json(task: str) -> str: ...
+def scene_json(scene: str) -> str: ...
+def builtin_demo(
+    task: str, source: str = "ar", seed: int = 0, robot: Robot | None = None
+) -> Demonstration: ...
+
+class ReviewSession:
+    def __init__(
+        self,
+        candidates: str | PathLike[str],
+        output: str | PathLike[str],
+        demo: str | PathLike[str] | None = None,
+        episode: int = 0,
+        scene: str | None = None,
+        urdf: str | PathLike[str] | None = None,
+        host: str = "127.0.0.1",
+        port: int = 0,
+        allow_remote: bool = False,
+    ) -> None: ...
+    @property
+    def url(self) -> str: ...
+    @property
+    def warning(self) -> str | None: ...
+    @property
+    def decisions_file(self) -> Path: ...
+    @property
+    def notes(self) -> list[str]: ...
+    def counts(self) -> tuple[int, int, int]: ...
+    def serve(self, timeout_s: float) -> str | None: ...
+    def finish(self) -> str: ...
+
+def review_auto_json(
+    candidates: str | PathLike[str],
+    output: str | PathLike[str],
+    demo: str | PathLike[str] | None = None,
+    episode: int = 0,
+    scene: str | None = None,
+    urdf: str | PathLike[str] | None = None,
+    rules_json: str | None = None,
+) -> str: ...
+def review_rules_json() -> str: ...

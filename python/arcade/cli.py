@@ -1,5 +1,5 @@
-"""`arcade`: the Python package's command line, `arcade export ...` and `arcade train ...`
-(the same as the `arcade-export` and `arcade-train` console scripts)."""
+"""`arcade`: the Python package's command line, `arcade export ...`, `arcade train ...` (the same
+as the `arcade-export` and `arcade-train` console scripts) and `arcade review ...`."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ USAGE = """usage: arcade <command> [args]
 commands:
   export   export a dataset as robomimic HDF5 or a LeRobot v3.0 dataset (arcade export --help)
   train    train the BC policy (GaussianMLP) on a dataset (arcade train --help)
+  review   review candidates in the browser, or by rules with --auto (arcade review --help)
 
 Generation, scale and the other pipeline steps are `arcade-cli` (the Rust binary) or
 arcade.generate / arcade.scale from Python."""
@@ -26,6 +27,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         from arcade.export import main as export_main
 
         return export_main(rest)
+    if command == "review":
+        from arcade.review import main as review_main
+
+        return review_main(rest)
     if command == "train":
         from arcade.train import main as train_main
 

@@ -11,8 +11,10 @@ def test_generate_writes_the_reported_candidates(tmp_path, demo_file):
     report = arcade.generate(demo_file, out, 3, seed=2)
     assert report["tried"] == 3
     ds = arcade.load_dataset(out)
-    assert len(ds.episode_meta) == report["planned"] >= 1
-    for m in ds.episode_meta:
+    # The demonstration first (role original), then one episode per planned candidate.
+    assert ds.episode_meta[0]["role"] == "original"
+    assert len(ds.episode_meta) - 1 == report["planned"] >= 1
+    for m in ds.episode_meta[1:]:
         assert m["source"] == "generated" and m["seed"] == 2
     assert report["phases"]["plan_s"] >= 0.0
 

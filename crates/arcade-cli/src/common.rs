@@ -40,6 +40,19 @@ impl RobotSel {
     }
 }
 
+/// A calibration JSON file (see `arcade_core::retarget::Calibration`), or the identity.
+pub fn load_calibration(path: Option<&Path>) -> Result<arcade_core::retarget::Calibration> {
+    match path {
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read calibration {}", p.display()))?;
+            serde_json::from_str(&text)
+                .with_context(|| format!("malformed calibration {}", p.display()))
+        }
+        None => Ok(Default::default()),
+    }
+}
+
 /// Parses NAME=VALUE pairs.
 pub fn parse_hold(items: &[String]) -> Result<HashMap<String, f64>> {
     let mut held = HashMap::new();

@@ -11,10 +11,10 @@ use arcade_core::kinesthetic::{
     BagImportOptions, first_values, import_joint_states, kinesthetic_meta,
 };
 use arcade_core::mcap_io::read_joint_state_bag;
-use arcade_core::retarget::{Calibration, RetargetOptions, ar_meta, read_hand_recording, retarget};
+use arcade_core::retarget::{RetargetOptions, ar_meta, read_hand_recording, retarget};
 use clap::{Args, ValueEnum};
 
-use crate::common::{RobotSel, with_key_poses, write_demo};
+use crate::common::{RobotSel, load_calibration, with_key_poses, write_demo};
 
 /// What the input is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -148,15 +148,7 @@ pub fn run(args: &ImportArgs) -> Result<()> {
     } else {
         {
             let frames = read_hand_recording(&args.input)?;
-            let calibration = match &args.calibration {
-                Some(p) => {
-                    let text = std::fs::read_to_string(p)
-                        .with_context(|| format!("cannot read calibration {}", p.display()))?;
-                    serde_json::from_str::<Calibration>(&text)
-                        .with_context(|| format!("malformed calibration {}", p.display()))?
-                }
-                None => Calibration::default(),
-            };
+            let calibration = load_calibration(args.calibration.as_deref())?;
             let chain = load_group(&robot, &args.robot.group, None, &held)?;
             let options = RetargetOptions {
                 calibration,

@@ -2,12 +2,15 @@
 //! flags, call one library function per subcommand, print, map errors to exit
 //! codes (2 for bad input or a failed request, 1 for an internal failure).
 
+mod collect_cmd;
 mod common;
 mod demo_cmd;
 mod generate_cmd;
 mod import_cmd;
 mod inspect_cmd;
 mod keyposes_cmd;
+mod merge_cmd;
+mod review_cmd;
 mod robot_cmd;
 mod scale_cmd;
 
@@ -38,10 +41,16 @@ enum Command {
     Generate(generate_cmd::GenerateArgs),
     /// The key poses of a demonstration (Algorithm 1) and why each was chosen.
     Keyposes(keyposes_cmd::KeyPosesArgs),
+    /// Review candidates in the browser (3D replay, accept / reject), or by rules with --auto.
+    Review(review_cmd::ReviewArgs),
     /// Generate candidates and validate them with DTW (Algorithm 2) until --target are kept.
     Scale(scale_cmd::ScaleArgs),
+    /// Merge the shard files of one scale run (`scale --shard K/N`) into the run's dataset.
+    Merge(merge_cmd::MergeArgs),
     /// Episodes, lengths, joints and sources of a dataset file.
     Inspect(inspect_cmd::InspectArgs),
+    /// Live AR collection: serve the HoloLens app (ROS-TCP-Endpoint), answer palm poses with IK, record.
+    Collect(collect_cmd::CollectArgs),
 }
 
 fn init_logging(verbose: u8) {
@@ -67,8 +76,11 @@ fn main() -> ExitCode {
         Command::Import(args) => import_cmd::run(&args),
         Command::Generate(args) => generate_cmd::run(&args),
         Command::Keyposes(args) => keyposes_cmd::run(&args),
+        Command::Review(args) => review_cmd::run(&args),
         Command::Scale(args) => scale_cmd::run(&args),
+        Command::Merge(args) => merge_cmd::run(&args),
         Command::Inspect(args) => inspect_cmd::run(&args),
+        Command::Collect(args) => collect_cmd::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

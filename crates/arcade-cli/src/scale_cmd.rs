@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Context, Result, bail};
 use arcade_plan::pipeline::{AcceptedSource, DemoContext, ScaleRequest, load_scene, scale_to_file};
 use arcade_plan::review::KeyPoseRule;
-use arcade_plan::scale::StopReason;
+use arcade_plan::scale::{ShardSpec, StopReason};
 use clap::Args;
 
 /// Arguments of `arcade-cli scale`.
@@ -53,6 +53,10 @@ pub struct ScaleArgs {
     /// Continue the run that wrote --output.
     #[arg(long)]
     pub resume: bool,
+    /// Try only shard K of N of the candidate budget (contiguous index
+    /// ranges, e.g. 2/4) and write a shard file for `arcade-cli merge`.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<String>,
     /// Output dataset.
     #[arg(short, long, default_value = "scale.mcap")]
     pub output: PathBuf,
@@ -69,6 +73,10 @@ pub fn run(args: &ScaleArgs) -> Result<()> {
     if args.max_candidates == 0 {
         bail!("--max-candidates must be at least 1");
     }
+    let shard = match &args.shard {
+        Some(s) => ShardSpec::parse(s).with_context(|| format!("--shard {s}"))?,
+        None => ShardSpec::WHOLE,
+    };
     if let Some(t) = args.threads {
         rayon::ThreadPoolBuilder::new()
             .num_threads(t)
@@ -96,6 +104,7 @@ pub fn run(args: &ScaleArgs) -> Result<()> {
             },
         },
         resume: args.resume,
+        shard,
     };
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -142,6 +151,12 @@ pub fn run(args: &ScaleArgs) -> Result<()> {
     eprintln!("accepted set: {}", summary.accepted_desc);
     let report = &summary.report;
     let p = &report.progress;
+    if !shard.is_whole() {
+        println!(
+            "shard {shard}: candidates {}..{} of the budget; merge all {} shards with `arcade-cli merge`",
+            report.range[0], report.range[1], shard.count
+        );
+    }
     println!(
         "wrote {}: 1 original + {} accepted + {} scaled demonstrations (beta {}, threshold {:.4})",
         args.output.display(),
@@ -172,6 +187,7 @@ pub fn run(args: &ScaleArgs) -> Result<()> {
     );
     match report.stop {
         StopReason::Target => {}
+        StopReason::Budget if !shard.is_whole() => {}
         StopReason::Budget => println!(
             "  note: the candidate budget ran out before the target ({} of {} kept); raise --max-candidates or lower the target",
             p.kept, args.target

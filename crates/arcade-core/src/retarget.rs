@@ -42,7 +42,7 @@ use serde::{Deserialize, Serialize};
 use crate::chain::KinematicChain;
 use crate::demo::{DemoMeta, DemoSource, Demonstration};
 use crate::error::{Error, Result};
-use crate::ik::{IkOptions, IkSolver, IkTarget};
+use crate::ik::{IkOptions, IkSolution, IkSolver, IkTarget};
 use crate::transform::Transform;
 
 /// One frame of a hand-tracking recording.
@@ -350,6 +350,255 @@ fn bridge(frames: &mut [HandFrame], o: &RetargetOptions, origin: &str) -> Result
     Ok((bridged, longest))
 }
 
+/// How one streamed frame was solved (see [`Retargeter::step`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum StepOutcome {
+    /// The full pose was reached within the joint-step bound.
+    Pose,
+    /// The full pose would have jumped (or failed); the position alone was reached.
+    PositionOnly,
+    /// Every solution found was farther than the joint-step bound from the previous
+    /// configuration: the arm moved towards it by at most the bound (live) or the frame is
+    /// refused (batch).
+    Jump {
+        /// Largest joint change the solution asked for (rad or m).
+        step: f64,
+        /// Variable index of that joint.
+        joint: usize,
+    },
+    /// No solution: the target is outside the reachable workspace (or not finite). The arm
+    /// holds its previous configuration.
+    Unreachable {
+        /// Why IK failed.
+        error: String,
+    },
+}
+
+/// The result of one streamed frame.
+#[derive(Clone, Debug)]
+pub struct RetargetStep {
+    /// How the frame was solved.
+    pub outcome: StepOutcome,
+    /// Remaining IK position error of the configuration taken (m; for a held or limited
+    /// configuration, the distance of its tip from the target).
+    pub position_error_m: f64,
+    /// Largest joint change from the previous configuration (rad or m).
+    pub max_step: f64,
+    /// Variable index of that joint.
+    pub max_step_joint: usize,
+}
+
+/// Streaming retargeting, one target at a time: the rules of [`retarget`] for live collection.
+///
+/// Each target is solved by IK seeded with the previous configuration (full pose, then
+/// position-only), so the arm moves continuously. A solution farther than
+/// `max_joint_step` from the previous configuration is never taken whole: the arm moves
+/// towards it by at most `max_joint_step` on every joint (the same direction, scaled), and the
+/// next target, seeded from there, catches up. An unreachable target leaves the arm where it
+/// was. Either way the outcome says what happened, so a caller can report it.
+#[derive(Clone, Debug)]
+pub struct Retargeter<'a> {
+    chain: &'a KinematicChain,
+    solver: IkSolver<'a>,
+    rng: rand_chacha::ChaCha8Rng,
+    ik: IkOptions,
+    max_joint_step: f64,
+    q: Vec<f64>,
+}
+
+impl<'a> Retargeter<'a> {
+    /// Starts at `initial_q` (`None`: the middle of the joint ranges).
+    pub fn new(
+        chain: &'a KinematicChain,
+        initial_q: Option<&[f64]>,
+        ik: IkOptions,
+        max_joint_step: f64,
+    ) -> Result<Self> {
+        if !(max_joint_step > 0.0 && max_joint_step.is_finite()) {
+            return Err(Error::InvalidArgument {
+                what: "max joint step".into(),
+                reason: format!("must be a positive number, got {max_joint_step}"),
+            });
+        }
+        let q = match initial_q {
+            Some(q) => {
+                chain.check_configuration(q)?;
+                q.to_vec()
+            }
+            None => chain.mid_configuration(),
+        };
+        Ok(Self {
+            chain,
+            solver: IkSolver::new(chain),
+            rng: rand_chacha::ChaCha8Rng::seed_from_u64(0),
+            ik,
+            max_joint_step,
+            q,
+        })
+    }
+
+    /// The current configuration.
+    pub fn q(&self) -> &[f64] {
+        &self.q
+    }
+
+    /// Moves the arm to `q` (checked against the chain's limits).
+    pub fn reset(&mut self, q: &[f64]) -> Result<()> {
+        self.chain.check_configuration(q)?;
+        self.q.copy_from_slice(q);
+        Ok(())
+    }
+
+    fn largest_step(&self, q: &[f64]) -> (f64, usize) {
+        q.iter()
+            .zip(&self.q)
+            .map(|(a, b)| (a - b).abs())
+            .enumerate()
+            .fold((0.0, 0), |acc, (k, d)| if d > acc.0 { (d, k) } else { acc })
+    }
+
+    /// Solves one target and moves the arm (see the type's docs). `free_step` lifts the
+    /// joint-step bound for this target (the first frame of a batch recording).
+    pub fn step(&mut self, target: &Transform, free_step: bool) -> RetargetStep {
+        // The first frame of a recording has no previous solution to stay near: restarts.
+        let ik = if free_step {
+            IkOptions {
+                max_attempts: self.ik.max_attempts.max(40),
+                ..self.ik
+            }
+        } else {
+            self.ik
+        };
+        let bound = if free_step {
+            f64::INFINITY
+        } else {
+            self.max_joint_step
+        };
+        let seed = self.q.clone();
+        let full = self
+            .solver
+            .solve(&IkTarget::Pose(*target), Some(&seed), &ik, &mut self.rng);
+        let mut far: Option<IkSolution> = None;
+        match full {
+            Ok(s) if self.largest_step(&s.q).0 <= bound => {
+                return self.take(s, StepOutcome::Pose);
+            }
+            Ok(s) => far = Some(s),
+            Err(_) => {}
+        }
+        let pos = self.solver.solve(
+            &IkTarget::Position(target.trans),
+            Some(&seed),
+            &ik,
+            &mut self.rng,
+        );
+        match pos {
+            Ok(s) if self.largest_step(&s.q).0 <= bound => self.take(s, StepOutcome::PositionOnly),
+            Ok(s) => {
+                // Of the two too-far solutions, move towards the nearer one.
+                let s = match far {
+                    Some(f) if self.largest_step(&f.q).0 < self.largest_step(&s.q).0 => f,
+                    _ => s,
+                };
+                self.limited(&s.q, target)
+            }
+            Err(e) => match far {
+                Some(f) => self.limited(&f.q, target),
+                None => {
+                    let err = self.chain.fk_unchecked(&self.q).trans - target.trans;
+                    RetargetStep {
+                        outcome: StepOutcome::Unreachable {
+                            error: e.to_string(),
+                        },
+                        position_error_m: if err.iter().all(|v| v.is_finite()) {
+                            err.norm()
+                        } else {
+                            f64::INFINITY
+                        },
+                        max_step: 0.0,
+                        max_step_joint: 0,
+                    }
+                }
+            },
+        }
+    }
+
+    fn take(&mut self, s: IkSolution, outcome: StepOutcome) -> RetargetStep {
+        let (max_step, max_step_joint) = self.largest_step(&s.q);
+        self.q.copy_from_slice(&s.q);
+        RetargetStep {
+            outcome,
+            position_error_m: s.position_error_m,
+            max_step,
+            max_step_joint,
+        }
+    }
+
+    fn limited(&mut self, goal: &[f64], target: &Transform) -> RetargetStep {
+        let (d, k) = self.largest_step(goal);
+        let scale = (self.max_joint_step / d).min(1.0);
+        for (q, g) in self.q.iter_mut().zip(goal) {
+            *q += (g - *q) * scale;
+        }
+        let err = (self.chain.fk_unchecked(&self.q).trans - target.trans).norm();
+        RetargetStep {
+            outcome: StepOutcome::Jump { step: d, joint: k },
+            position_error_m: err,
+            max_step: d * scale,
+            max_step_joint: k,
+        }
+    }
+}
+
+/// The binary gripper state from the thumb-index distance, with hysteresis: it closes below
+/// `close_below_m` and opens above `open_above_m`.
+#[derive(Clone, Copy, Debug)]
+pub struct PinchGripper {
+    close_below_m: f64,
+    open_above_m: f64,
+    closed: bool,
+}
+
+impl PinchGripper {
+    /// An open gripper; `close_below_m` must be below `open_above_m`.
+    pub fn new(close_below_m: f64, open_above_m: f64) -> Result<Self> {
+        if !(close_below_m < open_above_m) {
+            return Err(Error::InvalidArgument {
+                what: "gripper hysteresis".into(),
+                reason: format!(
+                    "close_below_m {close_below_m} must be below open_above_m {open_above_m}"
+                ),
+            });
+        }
+        Ok(Self {
+            close_below_m,
+            open_above_m,
+            closed: false,
+        })
+    }
+
+    /// Feeds one pinch distance (m) and returns whether the gripper is closed. Non-finite
+    /// distances leave the state as it was.
+    pub fn update(&mut self, pinch_m: f64) -> bool {
+        if self.closed && pinch_m > self.open_above_m {
+            self.closed = false;
+        } else if !self.closed && pinch_m < self.close_below_m {
+            self.closed = true;
+        }
+        self.closed
+    }
+
+    /// Sets the state directly (a client that sends a Bool).
+    pub fn set(&mut self, closed: bool) {
+        self.closed = closed;
+    }
+
+    /// Whether the gripper is closed.
+    pub fn closed(&self) -> bool {
+        self.closed
+    }
+}
+
 /// Retargets a recording to `chain`: IK per frame, gripper by pinch with hysteresis.
 pub fn retarget(
     frames: &[HandFrame],
@@ -369,33 +618,21 @@ pub fn retarget(
         c.palm_from_tip_wxyz,
         "calibration palm_from_tip",
     )?;
-    if !(options.close_below_m < options.open_above_m) {
-        return Err(Error::InvalidArgument {
-            what: "gripper hysteresis".into(),
-            reason: format!(
-                "close_below_m {} must be below open_above_m {}",
-                options.close_below_m, options.open_above_m
-            ),
-        });
-    }
     let mut frames = frames.to_vec();
     let (bridged, longest) = bridge(&mut frames, options, origin)?;
-    let mut solver = IkSolver::new(chain);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
-    let mut q_prev = match &options.initial_q {
-        Some(q) => {
-            chain.check_configuration(q)?;
-            q.clone()
-        }
-        None => chain.mid_configuration(),
-    };
+    let mut live = Retargeter::new(
+        chain,
+        options.initial_q.as_deref(),
+        options.ik,
+        options.max_joint_step_rad,
+    )?;
     let mut report = RetargetReport {
         frames: frames.len(),
         bridged_frames: bridged,
         longest_gap_s: longest,
         ..Default::default()
     };
-    let mut closed = false;
+    let mut gripper = PinchGripper::new(options.close_below_m, options.open_above_m)?;
     let t0 = frames[0].t;
     let mut demo = Demonstration {
         meta,
@@ -408,76 +645,36 @@ pub fn retarget(
     };
     for (i, f) in frames.iter().enumerate() {
         let target = Transform::from_isometry(&(base_from_headset * f.palm * palm_from_tip));
-        let step = |q: &[f64]| -> (f64, usize) {
-            q.iter()
-                .zip(&q_prev)
-                .map(|(a, b)| (a - b).abs())
-                .enumerate()
-                .fold((0.0, 0), |acc, (k, d)| if d > acc.0 { (d, k) } else { acc })
-        };
-        // The first frame has no previous solution to stay near: allow restarts.
-        let ik = if i == 0 {
-            IkOptions {
-                max_attempts: options.ik.max_attempts.max(40),
-                ..options.ik
+        // The first frame has no previous solution to stay near: any step is allowed.
+        let step = live.step(&target, i == 0);
+        match step.outcome {
+            StepOutcome::Pose => {}
+            StepOutcome::PositionOnly => report.position_only_frames += 1,
+            StepOutcome::Jump { step: d, .. } => {
+                return Err(Error::InvalidArgument {
+                    what: format!("retargeting frame {i} (t = {:.3} s)", f.t),
+                    reason: format!(
+                        "the arm would jump {d:.3} rad (limit {}): the hand moved too fast or left the workspace, in {origin}",
+                        options.max_joint_step_rad
+                    ),
+                });
             }
-        } else {
-            options.ik
-        };
-        let full = solver.solve(&IkTarget::Pose(target), Some(&q_prev), &ik, &mut rng);
-        let sol = match full {
-            Ok(s) if step(&s.q).0 <= options.max_joint_step_rad || i == 0 => s,
-            _ => {
-                let pos = solver.solve(
-                    &IkTarget::Position(target.trans),
-                    Some(&q_prev),
-                    &ik,
-                    &mut rng,
-                );
-                match pos {
-                    Ok(s) if step(&s.q).0 <= options.max_joint_step_rad || i == 0 => {
-                        report.position_only_frames += 1;
-                        s
-                    }
-                    Ok(s) => {
-                        return Err(Error::InvalidArgument {
-                            what: format!("retargeting frame {i} (t = {:.3} s)", f.t),
-                            reason: format!(
-                                "the arm would jump {:.3} rad (limit {}): the hand moved too fast or left the workspace, in {origin}",
-                                step(&s.q).0,
-                                options.max_joint_step_rad
-                            ),
-                        });
-                    }
-                    Err(e) => {
-                        return Err(Error::InvalidArgument {
-                            what: format!("retargeting frame {i} (t = {:.3} s)", f.t),
-                            reason: format!(
-                                "the hand left the reachable workspace ({e}), in {origin}"
-                            ),
-                        });
-                    }
-                }
-            }
-        };
-        if i > 0 {
-            let (d, k) = step(&sol.q);
-            if d > report.max_joint_step {
-                report.max_joint_step = d;
-                report.max_joint_step_joint = chain.joints()[k].name.clone();
+            StepOutcome::Unreachable { ref error } => {
+                return Err(Error::InvalidArgument {
+                    what: format!("retargeting frame {i} (t = {:.3} s)", f.t),
+                    reason: format!("the hand left the reachable workspace ({error}), in {origin}"),
+                });
             }
         }
-        report.max_position_error_m = report.max_position_error_m.max(sol.position_error_m);
-        if closed && f.pinch_m > options.open_above_m {
-            closed = false;
-        } else if !closed && f.pinch_m < options.close_below_m {
-            closed = true;
+        if i > 0 && step.max_step > report.max_joint_step {
+            report.max_joint_step = step.max_step;
+            report.max_joint_step_joint = chain.joints()[step.max_step_joint].name.clone();
         }
+        report.max_position_error_m = report.max_position_error_m.max(step.position_error_m);
         demo.times_s.push(f.t - t0);
-        demo.ee_poses.push(chain.fk_unchecked(&sol.q));
-        demo.gripper_closed.push(closed);
-        q_prev.clone_from(&sol.q);
-        demo.joints.push(sol.q);
+        demo.ee_poses.push(chain.fk_unchecked(live.q()));
+        demo.gripper_closed.push(gripper.update(f.pinch_m));
+        demo.joints.push(live.q().to_vec());
     }
     demo.validate()?;
     Ok((demo, report))

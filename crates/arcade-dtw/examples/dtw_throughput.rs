@@ -1,7 +1,8 @@
 //! Throughput of the DTW kernels and of Algorithm 2 on the BENCHMARKS.md section 1 workload.
 //!
 //! `cargo run --release -p arcade-dtw --example dtw_throughput [-- --lengths 100,200,400
-//!  --candidates 2000 --accepted 12 --dims 8 --scalar-candidates 200 --threads 1,2 --reps 3]`
+//!  --candidates 2000 --accepted 12 --dims 8 --scalar-candidates 200 --threads 1,2 --reps 3
+//!  --levels avx512,avx2,portable]`
 //!
 //! Data: random walks (uniform steps in [-1, 1)) from `ChaCha8Rng::seed_from_u64(2024)`.
 //! "cells" are the cells of the full computation (`n * m` per DTW), also for early-abandoning
@@ -38,6 +39,8 @@ struct Args {
     scalar_candidates: usize,
     threads: Vec<usize>,
     reps: usize,
+    /// SIMD levels for the `pairs` rows (default: every supported one).
+    levels: Option<Vec<String>>,
 }
 
 fn parse_list(s: &str) -> Vec<usize> {
@@ -55,6 +58,7 @@ fn parse_args() -> Args {
         scalar_candidates: 200,
         threads: vec![1, 2],
         reps: 3,
+        levels: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -67,6 +71,7 @@ fn parse_args() -> Args {
             "--scalar-candidates" => a.scalar_candidates = value.parse().expect("a number"),
             "--threads" => a.threads = parse_list(&value),
             "--reps" => a.reps = value.parse().expect("a number"),
+            "--levels" => a.levels = Some(value.split(',').map(|x| x.trim().to_string()).collect()),
             _ => panic!("unknown flag {flag}"),
         }
     }
@@ -221,7 +226,14 @@ struct Job<'a> {
 fn main() {
     let args = parse_args();
     let best = SimdLevel::detect();
-    let levels = SimdLevel::supported();
+    let levels: Vec<SimdLevel> = SimdLevel::supported()
+        .into_iter()
+        .filter(|l| {
+            args.levels
+                .as_ref()
+                .is_none_or(|v| v.iter().any(|n| n == l.name()))
+        })
+        .collect();
     println!(
         "CPU SIMD levels: {} (best: {best}, {} lanes); available parallelism: {}",
         levels
@@ -389,14 +401,14 @@ fn main() {
         println!();
     }
 
-    // The ceiling: per cell, D subtractions + D multiplications + (D - 1) additions for the cost,
-    // 2 min + 1 add for the recurrence (+1 min for the row minimum when abandoning); one
-    // instruction each on full vectors, no FMA (bit-identity with the scalar kernel).
+    // The ceiling: per cell, D subtractions + 1 multiplication + (D - 1) fused multiply-adds for
+    // the cost, 2 min + 1 add for the recurrence (+1 min for the row minimum when abandoning);
+    // one instruction each on full vectors, as the kernels issue them.
     let d = args.dims as f64;
-    let ops = 3.0 * d + 2.0;
+    let ops = 2.0 * d + 3.0;
     println!(
-        "arithmetic ceiling, one thread: {ops} vector instructions per cell without FMA \
-         ({} with the row minimum); BENCHMARKS.md counts 19 with FMA at D = 8",
+        "arithmetic ceiling, one thread: {ops} vector instructions per cell with FMA \
+         ({} with the row minimum; BENCHMARKS.md counts 19 at D = 8)",
         ops + 1.0
     );
     for &level in &levels {
@@ -404,8 +416,7 @@ fn main() {
         let ceiling = rate * width as f64 / ops;
         println!(
             "  {level:<9} {width} f64/register, {rate:.3e} vector adds/s measured -> \
-             {ceiling:.3e} cells/s ({:.3e} at 19 instructions)",
-            rate * width as f64 / 19.0
+             {ceiling:.3e} cells/s"
         );
     }
 }

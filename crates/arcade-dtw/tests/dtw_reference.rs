@@ -6,7 +6,9 @@
 mod common;
 
 use arcade_dtw::{Error, Series, Which, dtw};
-use common::{naive_banded_squared, naive_squared, random_walk, rng};
+use common::{
+    naive_banded_squared, naive_squared, naive_squared_with, random_walk, rng, unfused_cost,
+};
 use rand::Rng;
 
 fn s(data: &[f64], dims: usize) -> Series<'_> {
@@ -121,6 +123,33 @@ fn properties() {
         let band0 = dtw::distance_with_band(sa, sc, Some(0)).unwrap();
         assert!((band0 - euclid).abs() <= 1e-12 * euclid.max(1.0));
     }
+}
+
+#[test]
+fn agrees_with_unfused_arithmetic_to_1e12() {
+    // The crate's local cost uses fused multiply-adds; a plain loop (and dtaidistance) multiplies
+    // and adds separately. The two definitions must agree to far better than 1e-12 relative.
+    let mut r = rng(4);
+    let mut differ = 0;
+    for case in 0..60 {
+        let dims = 1 + case % 8;
+        let n = r.random_range(1..120);
+        let m = r.random_range(1..120);
+        let a = random_walk(&mut r, n, dims);
+        let b = random_walk(&mut r, m, dims);
+        let ours = dtw::squared_cost(s(&a, dims), s(&b, dims), None).unwrap();
+        let plain = naive_squared_with(&a, &b, dims, unfused_cost);
+        assert!(
+            (ours - plain).abs() <= 1e-12 * plain.abs(),
+            "case {case}: {ours} vs {plain}"
+        );
+        let (d_ours, d_plain) = (ours.sqrt(), plain.sqrt());
+        assert!((d_ours - d_plain).abs() <= 1e-12 * d_plain.abs());
+        differ += usize::from(ours != plain);
+    }
+    // Not a tautology: fused and unfused results do differ in the last bits for some cases
+    // (most local-cost differences vanish in the rounding of the much larger accumulated sum).
+    assert!(differ > 0, "no case differs");
 }
 
 #[test]

@@ -6,7 +6,7 @@ mod common;
 
 use arcade_dtw::dtw::{self, batch};
 use arcade_dtw::{Error, Series, SimdLevel};
-use common::{random_walk, rng};
+use common::{fused_cost, random_walk, rng, unfused_cost};
 use rand::Rng;
 
 #[test]
@@ -50,6 +50,41 @@ fn batch_equals_scalar_bit_for_bit() {
             }
         }
     }
+}
+
+#[test]
+fn every_kernel_uses_fused_multiply_add() {
+    // Single points whose fused and unfused squared distances differ in the last bit: every
+    // kernel (scalar and each batched level, in every lane position) must give the fused one.
+    // A kernel that multiplied and added separately would fail here even if it agreed with the
+    // others elsewhere.
+    let mut r = rng(12);
+    let mut found = 0;
+    for dims in 2..=9 {
+        for _ in 0..2000 {
+            let a: Vec<f64> = (0..dims).map(|_| r.random_range(-10.0..10.0)).collect();
+            let b: Vec<f64> = (0..dims).map(|_| r.random_range(-10.0..10.0)).collect();
+            let fused = fused_cost(&a, &b);
+            if fused == unfused_cost(&a, &b) {
+                continue;
+            }
+            found += 1;
+            let (sa, sb) = (
+                Series::new(&a, dims).unwrap(),
+                Series::new(&b, dims).unwrap(),
+            );
+            assert_eq!(dtw::squared_cost(sa, sb, None).unwrap(), fused);
+            assert_eq!(dtw::squared_cost(sb, sa, None).unwrap(), fused);
+            for level in SimdLevel::supported() {
+                let cands = vec![sb; level.lanes() + 1];
+                for got in batch::squared_costs(sa, &cands, level).unwrap() {
+                    assert_eq!(got.to_bits(), fused.to_bits(), "{level}, dims {dims}");
+                }
+            }
+            break;
+        }
+    }
+    assert_eq!(found, 8, "no differing pair found for some dimension");
 }
 
 #[test]

@@ -112,8 +112,12 @@ impl Default for GenerateOptions {
                 max_attempts: 6,
                 ..IkOptions::default()
             },
+            // A cap on iterations, not on time: a wall-clock limit would let a candidate fail
+            // on a slow or loaded machine and succeed on a fast one, and the same seed must
+            // give the same dataset everywhere (shards on other nodes included).
             planner: PlannerOptions {
-                time_limit: Some(std::time::Duration::from_millis(500)),
+                max_iterations: 20_000,
+                time_limit: None,
                 ..PlannerOptions::default()
             },
             shortcut_attempts: 40,

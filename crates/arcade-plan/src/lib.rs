@@ -7,7 +7,8 @@
 //! - [`collision`]: the exact checker (parry3d) and the fast sphere checker.
 //! - [`planner`]: RRT-Connect, shortcutting, time parameterisation.
 //! - [`generate`]: the candidate generator (waypoints, IK, planning, timing).
-//! - [`scale`]: the scale loop (generate, validate with DTW, keep, stop).
+//! - [`scale`]: the scale loop (generate, validate with DTW, keep, stop),
+//!   whole or as one shard of a run; [`merge`]: shards into one run's file.
 //! - [`pipeline`]: whole jobs (load a demo, form the accepted set, generate or
 //!   scale into a file) for the CLI, Python and shards.
 //! - [`world`]: both collision checkers of a group in a scene; [`review`]: the
@@ -16,6 +17,7 @@
 pub mod collision;
 pub mod error;
 pub mod generate;
+pub mod merge;
 pub mod pipeline;
 pub mod planner;
 pub mod review;

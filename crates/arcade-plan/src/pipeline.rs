@@ -9,7 +9,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use arcade_core::builtin::{DemoKind, builtin_demo, task_chain};
-use arcade_core::demo::{DatasetMeta, Demonstration};
+use arcade_core::demo::{DatasetMeta, Demonstration, EpisodeRole};
 use arcade_core::fetch::FETCH_TORSO_JOINT;
 use arcade_core::key_poses::{KeyPoseParams, detect_key_poses, unique_indices};
 use arcade_core::mcap_io::{DatasetReader, DatasetWriter, read_dataset};
@@ -21,8 +21,10 @@ use serde_json::json;
 
 use crate::error::{Error, Result};
 use crate::generate::{GenerateOptions, Generator, PhaseSeconds};
-use crate::review::KeyPoseRule;
-use crate::scale::{ScaleJob, ScaleOptions, ScaleProgress, ScaleReport, run_to_file};
+use crate::review::{KeyPoseRule, ReviewRules, Reviewer};
+use crate::scale::{
+    ScaleJob, ScaleOptions, ScaleProgress, ScaleReport, ShardSpec, run_shard_to_file,
+};
 use crate::world::World;
 
 fn invalid(what: impl Into<String>, reason: impl Into<String>) -> Error {
@@ -229,7 +231,8 @@ pub fn check_start(ctx: &DemoContext, world: &World, scene_desc: &str) -> Result
     Ok(())
 }
 
-/// The accepted set of a file: its episodes not marked rejected, checked
+/// The accepted set of a file: its episodes not marked rejected (and not
+/// the original demonstration, which a review output holds first), checked
 /// against the demo (robot, joints, at least two).
 pub fn accepted_from_file(path: &Path, ctx: &DemoContext) -> Result<Vec<Demonstration>> {
     let data = read_dataset(path)?;
@@ -250,7 +253,7 @@ pub fn accepted_from_file(path: &Path, ctx: &DemoContext) -> Result<Vec<Demonstr
     let accepted: Vec<Demonstration> = data
         .episodes
         .into_iter()
-        .filter(|d| d.meta.accepted != Some(false))
+        .filter(|d| d.meta.accepted != Some(false) && d.meta.role != EpisodeRole::Original)
         .collect();
     if accepted.len() < 2 {
         return Err(bad(format!(
@@ -261,30 +264,46 @@ pub fn accepted_from_file(path: &Path, ctx: &DemoContext) -> Result<Vec<Demonstr
     Ok(accepted)
 }
 
-/// The accepted set chosen by the rule-based reviewer among candidates
-/// `0..count`: (accepted, one line per rejection or failure).
+/// The accepted set chosen by the rule-based reviewer
+/// ([`Reviewer`](crate::review::Reviewer): task, natural motion, clearance
+/// in `scene`, closeness to the demo) among candidates `0..count`, with
+/// `rule` as its key-pose rule and the other thresholds at their defaults:
+/// (accepted, one line per rejection or failure).
 pub fn accepted_by_rule(
     generator: &Generator<'_>,
-    demo: &Demonstration,
+    ctx: &DemoContext,
+    scene: &Scene,
     seed: u64,
     count: u64,
     rule: &KeyPoseRule,
-) -> (Vec<Demonstration>, Vec<String>) {
+) -> Result<(Vec<Demonstration>, Vec<String>)> {
+    let reviewer = Reviewer::new(
+        ReviewRules::from(*rule),
+        &ctx.demo,
+        &ctx.robot,
+        &ctx.chain,
+        scene,
+    )?;
     let mut acc = Vec::new();
     let mut notes = Vec::new();
     for (i, r) in generator.batch(seed, 0..count) {
         match r {
-            Ok(mut c) => match rule.review(demo, &c) {
-                Ok(()) => {
+            Ok(mut c) => {
+                let verdict = reviewer.review(&c);
+                if verdict.accepted {
                     c.meta.accepted = Some(true);
                     acc.push(c);
+                } else {
+                    notes.push(format!(
+                        "candidate {i} rejected: {}",
+                        verdict.reasons.join("; ")
+                    ));
                 }
-                Err(why) => notes.push(format!("candidate {i} rejected: {why}")),
-            },
+            }
             Err(f) => notes.push(format!("candidate {i} failed: {f}")),
         }
     }
-    (acc, notes)
+    Ok((acc, notes))
 }
 
 /// What [`generate_to_file`] did.
@@ -319,7 +338,8 @@ pub struct GenerateRequest {
 }
 
 /// Generates the candidates of `request` from `ctx` in `scene` and writes
-/// them to `out` (atomically), in index order. `on_progress(done, planned)`
+/// them to `out` (atomically), in index order, after the demonstration itself
+/// (role `original`). `on_progress(done, planned)`
 /// is called after each batch.
 pub fn generate_to_file(
     ctx: &DemoContext,
@@ -342,6 +362,11 @@ pub fn generate_to_file(
     meta.seed = Some(seed);
     meta.extra.insert("first_index".into(), json!(first_index));
     let mut writer = DatasetWriter::create(out, &meta, Some(&ctx.robot.urdf))?;
+    // The demonstration comes first (role `original`), so the file is self-contained: the
+    // review draws it next to each candidate, and later steps know what it came from.
+    let mut original = ctx.demo.clone();
+    original.meta.role = EpisodeRole::Original;
+    writer.write_episode(&original)?;
     let t0 = Instant::now();
     let mut report = GenerateReport {
         tried: count,
@@ -427,6 +452,8 @@ pub struct ScaleRequest {
     pub accepted: AcceptedSource,
     /// Continue the run that wrote the output.
     pub resume: bool,
+    /// The share of the candidate budget to try ([`ShardSpec::WHOLE`]: all).
+    pub shard: ShardSpec,
 }
 
 /// What [`scale_to_file`] did, for printing.
@@ -446,7 +473,8 @@ pub struct ScaleSummary {
     pub phases: PhaseSeconds,
 }
 
-/// Runs a whole scale job from `ctx` into `out` (see [`run_to_file`]).
+/// Runs a scale job (or one shard of it) from `ctx` into `out` (see
+/// [`run_shard_to_file`]).
 /// Bad requests (beta <= 0, a target of 0, an accepted set of another robot
 /// or other joints, a demo in collision) are errors before any work starts.
 pub fn scale_to_file(
@@ -496,7 +524,8 @@ pub fn scale_to_file(
             (acc, desc, first, Vec::new())
         }
         (AcceptedSource::Rule { count, rule }, _) => {
-            let (acc, notes) = accepted_by_rule(&generator, &ctx.demo, request.seed, *count, rule);
+            let (acc, notes) =
+                accepted_by_rule(&generator, ctx, scene, request.seed, *count, rule)?;
             if acc.len() < 2 {
                 return Err(invalid(
                     "accepted set",
@@ -513,7 +542,7 @@ pub fn scale_to_file(
             let desc = format!(
                 "{} of candidates 0..{count} accepted by the {}",
                 acc.len(),
-                rule.describe()
+                ReviewRules::from(*rule).describe()
             );
             (acc, desc, *count, notes)
         }
@@ -525,6 +554,10 @@ pub fn scale_to_file(
     let mut meta = ctx.dataset_meta(scene_desc);
     meta.extra
         .insert("accepted_set".into(), json!(accepted_desc));
+    meta.extra.insert(
+        crate::merge::SCENE_FINGERPRINT_KEY.into(),
+        json!(crate::merge::fingerprint(&format!("{scene:?}"))),
+    );
     let job = ScaleJob {
         generator: &generator,
         demo: &ctx.demo,
@@ -540,7 +573,7 @@ pub fn scale_to_file(
         meta,
         urdf: Some(&ctx.robot.urdf),
     };
-    let report = run_to_file(&job, out, request.resume, stop, on_progress)?;
+    let report = run_shard_to_file(&job, request.shard, out, request.resume, stop, on_progress)?;
     Ok(ScaleSummary {
         report,
         accepted_desc,

@@ -11,7 +11,9 @@ mod dtw;
 mod errors;
 mod parallel;
 mod plan;
+mod review;
 mod robot;
+mod task;
 
 use pyo3::prelude::*;
 
@@ -26,5 +28,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     collision::register(m)?;
     dataset::register(m)?;
     plan::register(m)?;
+    review::register(m)?;
+    task::register(m)?;
     Ok(())
 }

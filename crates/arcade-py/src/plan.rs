@@ -3,14 +3,16 @@
 //! GIL released. Reports come back as JSON text (the Python wrapper parses it).
 
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use arcade_plan::generate::GenerateOptions;
+use arcade_plan::merge::{MergeOptions, merge_shards};
 use arcade_plan::pipeline::{
     AcceptedSource, DemoContext, GenerateRequest, ScaleRequest, generate_to_file, load_scene,
     scale_to_file,
 };
 use arcade_plan::review::KeyPoseRule;
+use arcade_plan::scale::{ScaleProgress, ShardSpec};
 use pyo3::prelude::*;
 
 use crate::errors::{PlanningError, chain_message, core_error, dtw_error};
@@ -74,9 +76,13 @@ fn generate_json(
     .map_err(plan_error)
 }
 
-/// Runs `scale` into `output`; returns the summary as JSON.
+/// Runs `scale` (or shard `shard = (K, N)` of it) into `output`; returns
+/// the summary as JSON. `progress`, when given, is called with the counts
+/// (JSON text) after each batch, with the GIL held; an exception it raises
+/// (or a pending signal such as Ctrl-C) stops the run after that batch, the
+/// file is still written, and the exception is raised afterwards.
 #[pyfunction]
-#[pyo3(signature = (output, beta = 0.95, demo = None, accepted = None, target = 100, max_candidates = 20000, seed = 0, task = "pick_and_place".to_owned(), source = "ar".to_owned(), review_count = 12, scene = None, resume = false))]
+#[pyo3(signature = (output, beta = 0.95, demo = None, accepted = None, target = 100, max_candidates = 20000, seed = 0, task = "pick_and_place".to_owned(), source = "ar".to_owned(), review_count = 12, scene = None, resume = false, shard = None, batch_size = None, progress = None))]
 #[allow(clippy::too_many_arguments)]
 fn scale_json(
     py: Python<'_>,
@@ -92,8 +98,17 @@ fn scale_json(
     review_count: u64,
     scene: Option<String>,
     resume: bool,
+    shard: Option<(u64, u64)>,
+    batch_size: Option<usize>,
+    progress: Option<Py<PyAny>>,
 ) -> PyResult<String> {
-    py.detach(|| {
+    let shard = match shard {
+        Some((k, n)) => ShardSpec::new(k, n).map_err(plan_error)?,
+        None => ShardSpec::WHOLE,
+    };
+    let stop = AtomicBool::new(false);
+    let mut raised: Option<PyErr> = None;
+    let result = py.detach(|| {
         parallel::install(|| -> arcade_plan::Result<String> {
             let ctx = context(demo, &task, &source, seed)?;
             let (sc, desc) = load_scene(scene.as_deref(), ctx.task().as_deref())?;
@@ -102,7 +117,7 @@ fn scale_json(
                 target,
                 max_candidates,
                 seed,
-                batch_size: None,
+                batch_size,
                 accepted: match accepted {
                     Some(p) => AcceptedSource::File(p),
                     None => AcceptedSource::Rule {
@@ -111,11 +126,49 @@ fn scale_json(
                     },
                 },
                 resume,
+                shard,
             };
-            let stop = AtomicBool::new(false);
-            let summary = scale_to_file(&ctx, &sc, &desc, &request, &output, &stop, |_| {})?;
+            let on_progress = |p: &ScaleProgress| {
+                let Some(cb) = progress.as_ref() else {
+                    return;
+                };
+                let text = serde_json::to_string(p).unwrap_or_default();
+                Python::attach(|py| {
+                    let outcome = py.check_signals().and_then(|()| cb.call1(py, (text,)));
+                    if let Err(e) = outcome {
+                        raised.get_or_insert(e);
+                        stop.store(true, Ordering::SeqCst);
+                    }
+                });
+            };
+            let summary = scale_to_file(&ctx, &sc, &desc, &request, &output, &stop, on_progress)?;
             Ok(serde_json::to_string(&summary).unwrap_or_default())
         })
+    });
+    if let Some(e) = raised {
+        return Err(e);
+    }
+    result.map_err(plan_error)
+}
+
+/// Merges the shard files `shards` of one scale run into `output`; returns
+/// the report as JSON. With `require_all = False`, shards after the cut
+/// (the `target`-th kept candidate) may be absent.
+#[pyfunction]
+#[pyo3(signature = (shards, output, require_all = true))]
+fn merge_json(
+    py: Python<'_>,
+    shards: Vec<PathBuf>,
+    output: PathBuf,
+    require_all: bool,
+) -> PyResult<String> {
+    py.detach(|| -> arcade_plan::Result<String> {
+        let options = MergeOptions {
+            require_all,
+            allow_incomplete: false,
+        };
+        let report = merge_shards(&shards, &output, &options)?;
+        Ok(serde_json::to_string(&report).unwrap_or_default())
     })
     .map_err(plan_error)
 }
@@ -124,5 +177,6 @@ fn scale_json(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(generate_json, m)?)?;
     m.add_function(wrap_pyfunction!(scale_json, m)?)?;
+    m.add_function(wrap_pyfunction!(merge_json, m)?)?;
     Ok(())
 }

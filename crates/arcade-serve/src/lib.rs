@@ -7,6 +7,11 @@
 //!
 //! - [`review`]: the 3D review of candidates in the browser (the paper's step 3).
 //! - [`collect`]: live AR collection, the robot side of the headset loop (the paper's step 1).
+//! - [`http`]: what both servers share: loopback-only binding, embedded assets, request checks.
 
 pub mod collect;
+mod error;
+pub mod http;
 pub mod review;
+
+pub use error::{Error, Result};

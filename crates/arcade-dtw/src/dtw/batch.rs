@@ -11,14 +11,15 @@
 //! kernel so that the choice of kernel never changes a validation decision).
 //!
 //! # Speed
-//! Per cell and lane vector the kernel issues `3 D + 2` floating-point instructions (`D`
-//! subtractions, `D` multiplications, `D - 1` additions, two `min`, one addition; one more `min`
-//! when abandoning): 26 at `D = 8`, against the 19 of BENCHMARKS.md's ceiling, which assumes fused
-//! multiply-adds. Those would round differently from the scalar kernel, so they are not used,
-//! and the ceiling is about 2/3 of that table's (on the 2-core Sapphire Rapids machines, about
-//! 2e9 cells/s per core for AVX-512). The kernel reaches about 1.1-1.4e9 cells/s per core there
-//! at `D = 8`, 4-5x the scalar kernel and 4-8x dtaidistance measured side by side;
-//! `examples/dtw_throughput.rs` measures it all, ceiling included.
+//! Per cell and lane vector the kernel issues `2 D + 3` floating-point instructions (`D`
+//! subtractions, one multiplication, `D - 1` fused multiply-adds, two `min`, one addition; one
+//! more `min` when abandoning): 19 at `D = 8`, the arithmetic ceiling of BENCHMARKS.md section 1
+//! (about 2.7e9 cells/s per core for AVX-512 on the project's 2-core machines: two 512-bit FP
+//! ports). For `D = 1..=8` the dimension is a constant, the candidate's point is held in
+//! registers for a whole row (16 registers for `D = 8` at 16 lanes), the query values are
+//! broadcast from memory, and the inner loop has no bounds checks and nothing but those 19
+//! instructions, two row loads and two row stores per 16 cells (checked in the disassembly).
+//! `examples/dtw_throughput.rs` and `scripts/bench_dtw.py` measure it, ceiling included.
 //!
 //! # Layout
 //! The candidates of one batch are interleaved lane by lane: value `d` of point `j` of the
@@ -37,20 +38,37 @@
 //! same number bit for bit: the cost and the three-way `min` are symmetric.
 //!
 //! # Exactness across kernels
-//! Each lane performs exactly the scalar kernel's operations: `t = q - c; s = t * t` for the first
-//! dimension, `s += t * t` for the others in order, `s + min(min(up, diag), left)`. There is no
-//! fused multiply-add (Rust never contracts `a * b + c`, and none is written), so every kernel
-//! gives bit-identical results; the tests check that for every kernel this CPU supports.
+//! Each lane performs exactly the scalar kernel's operations: `t = c - q; s = t * t` for the first
+//! dimension, `s = fma(t, t, s)` (`f64::mul_add`, rounded once) for the others in order,
+//! `s + min(min(up, diag), left)`. A fused multiply-add is correctly rounded wherever it runs
+//! (an instruction or the C library's `fma`), so every kernel gives bit-identical results; the
+//! tests check that for every kernel this CPU supports, including inputs where the fused and the
+//! unfused cost differ. (`(c - q)^2` and `(q - c)^2` are the same number.) The fused cost agrees
+//! with separate multiply and add (dtaidistance's arithmetic) to a few ulps of each local cost.
 //!
 //! # Instruction sets
 //! The kernel is plain Rust over fixed-size `[f64; L]` arrays, which LLVM turns into vector
-//! instructions. It is compiled once per level: inside `#[target_feature(enable = "avx512f")]`
-//! and `#[target_feature(enable = "avx2")]` wrappers (x86-64 only) and for the build's baseline
-//! (SSE2 on x86-64, NEON on aarch64); [`SimdLevel::detect`] picks the best one at run time with
-//! `is_x86_feature_detected!`, so a portable build uses AVX-512 where the CPU has it. Each level
-//! is also compiled for `D = 1..=8` as a constant (unrolled dimension loop) plus a generic `D`.
-//! The lane counts (16, 8 and 4 candidates per batch: two registers per lane vector, which
-//! measured best) are [`SimdLevel::lanes`].
+//! instructions (no intrinsics needed: the disassembly is the instruction count above). It is
+//! compiled once per level: inside `#[target_feature(enable = "avx512f,fma")]` and
+//! `#[target_feature(enable = "avx2,fma")]` wrappers (x86-64 only; a level requires both
+//! features) and for the build's baseline (SSE2 on x86-64, NEON on aarch64);
+//! [`SimdLevel::detect`] picks the best one at run time with `is_x86_feature_detected!`, so a
+//! portable build uses AVX-512 where the CPU has it. Each level is also compiled for `D = 1..=8`
+//! as a constant (unrolled dimension loop) plus a generic `D`. The lane counts (16 for AVX-512:
+//! two registers per lane vector; 4 for AVX2: one register, since AVX2 has only 16 registers and
+//! 8 lanes ran slower than 4 in four paired runs; 4 for the portable level) are
+//! [`SimdLevel::lanes`].
+//!
+//! The portable level on x86-64 runs a copy compiled with `fma` where the CPU has FMA (x86-64 CPUs
+//! with FMA but without AVX2 exist, e.g. AMD Piledriver). On an x86-64 CPU without FMA (Intel
+//! before Haswell, Atom/Pentium/Celeron lines without AVX) `f64::mul_add` is the C library's
+//! software `fma`: the same numbers, but the portable and scalar kernels are then an order of
+//! magnitude slower or worse. Measured here, back to back: the portable kernel calling the C
+//! library's `fma` for every lane ran at 5.7e7 cells/s, the earlier unfused one at 5.9e8, and on
+//! this CPU that library call is itself the hardware instruction behind a call; glibc's software
+//! `fma` is slower still. We accept that: such CPUs are a decade old or low-end, and giving them
+//! different arithmetic would make validation decisions depend on the machine. aarch64 has fused
+//! multiply-add in its baseline (NEON), so its portable kernel is fast.
 //!
 //! # Early abandoning
 //! With per-lane budgets the kernel tracks each lane's row minimum; a lane whose row minimum
@@ -67,9 +85,9 @@ use crate::series::Series;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[non_exhaustive]
 pub enum SimdLevel {
-    /// x86-64 AVX-512F (512-bit vectors, 8 f64 per register).
+    /// x86-64 AVX-512F with FMA (512-bit vectors, 8 f64 per register).
     Avx512,
-    /// x86-64 AVX2 (256-bit vectors; FMA is deliberately not enabled).
+    /// x86-64 AVX2 with FMA (256-bit vectors).
     Avx2,
     /// The build's baseline instruction set (SSE2 on x86-64, NEON on aarch64, scalar elsewhere).
     Portable,
@@ -77,8 +95,8 @@ pub enum SimdLevel {
 
 /// Lanes (candidates per batch) of the AVX-512 kernel: two 512-bit registers per lane vector.
 pub(crate) const AVX512_LANES: usize = 16;
-/// Lanes of the AVX2 kernel: two 256-bit registers per lane vector.
-pub(crate) const AVX2_LANES: usize = 8;
+/// Lanes of the AVX2 kernel: one 256-bit register per lane vector.
+pub(crate) const AVX2_LANES: usize = 4;
 /// Lanes of the portable kernel.
 pub(crate) const PORTABLE_LANES: usize = 4;
 
@@ -87,10 +105,10 @@ impl SimdLevel {
     pub fn detect() -> Self {
         #[cfg(target_arch = "x86_64")]
         {
-            if std::arch::is_x86_feature_detected!("avx512f") {
+            if SimdLevel::Avx512.is_supported() {
                 return SimdLevel::Avx512;
             }
-            if std::arch::is_x86_feature_detected!("avx2") {
+            if SimdLevel::Avx2.is_supported() {
                 return SimdLevel::Avx2;
             }
         }
@@ -101,9 +119,15 @@ impl SimdLevel {
     pub fn is_supported(self) -> bool {
         match self {
             #[cfg(target_arch = "x86_64")]
-            SimdLevel::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            SimdLevel::Avx512 => {
+                std::arch::is_x86_feature_detected!("avx512f")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
             #[cfg(target_arch = "x86_64")]
-            SimdLevel::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            SimdLevel::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
             SimdLevel::Portable => true,
             #[cfg(not(target_arch = "x86_64"))]
             _ => false,
@@ -187,27 +211,30 @@ impl<const L: usize> Lanes<L> {
             count += 1;
         }
         let dims = dims.max(1);
-        self.max_len = slices
-            .iter()
-            .map(|s| s.len() / dims)
-            .max()
-            .unwrap_or(1)
-            .max(1);
-        self.data.clear();
-        self.data.resize(self.max_len * dims, [0.0; L]);
+        let mut points = [0usize; L];
         for (lane, s) in slices.iter().enumerate() {
-            let len = s.len() / dims;
-            self.lens[lane] = if lane < count { len.max(1) } else { 1 };
-            if len == 0 {
-                continue; // dummy lane: zeros
+            points[lane] = s.len() / dims;
+            self.lens[lane] = if lane < count { points[lane].max(1) } else { 1 };
+        }
+        self.max_len = points.iter().copied().max().unwrap_or(1).max(1);
+        // Point by point (each lane vector written once, whole): point j of a lane is point
+        // min(j, len - 1) of its candidate; dummy lanes hold zeros.
+        self.data.clear();
+        self.data.reserve(self.max_len * dims);
+        for j in 0..self.max_len {
+            let mut starts = [0usize; L];
+            for lane in 0..L {
+                starts[lane] = j.min(points[lane].saturating_sub(1)) * dims;
             }
-            // Point j of this lane is point min(j, len - 1) of the candidate.
-            let last = &s[(len - 1) * dims..len * dims];
-            let points = s.chunks_exact(dims).chain(std::iter::repeat(last));
-            for (dst, src) in self.data.chunks_exact_mut(dims).zip(points) {
-                for (v, x) in dst.iter_mut().zip(src) {
-                    v[lane] = *x;
+            for d in 0..dims {
+                let mut v = [0.0; L];
+                for lane in 0..L {
+                    // `None` only for a dummy (empty) lane.
+                    if let Some(x) = slices[lane].get(starts[lane] + d) {
+                        v[lane] = *x;
+                    }
                 }
+                self.data.push(v);
             }
         }
     }
@@ -285,7 +312,7 @@ fn fallback<const L: usize>(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
+#[target_feature(enable = "avx512f,fma")]
 fn kernel_avx512<const ABANDON: bool, const DIMS: usize>(
     args: &Args<'_, AVX512_LANES>,
     row: &mut Vec<[f64; AVX512_LANES]>,
@@ -304,8 +331,8 @@ pub(crate) fn run_avx512(
 ) -> [Outcome; AVX512_LANES] {
     lanes.run_with(query, dims, budgets, |args, row, out| {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports AVX-512F (checked on the line above).
+        if SimdLevel::Avx512.is_supported() {
+            // SAFETY: the CPU supports AVX-512F and FMA (checked on the line above).
             unsafe { by_dims!(kernel_avx512, abandon, args.dims, args, row, out) };
             return;
         }
@@ -314,7 +341,7 @@ pub(crate) fn run_avx512(
 }
 
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,fma")]
 fn kernel_avx2<const ABANDON: bool, const DIMS: usize>(
     args: &Args<'_, AVX2_LANES>,
     row: &mut Vec<[f64; AVX2_LANES]>,
@@ -333,8 +360,8 @@ pub(crate) fn run_avx2(
 ) -> [Outcome; AVX2_LANES] {
     lanes.run_with(query, dims, budgets, |args, row, out| {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2 (checked on the line above).
+        if SimdLevel::Avx2.is_supported() {
+            // SAFETY: the CPU supports AVX2 and FMA (checked on the line above).
             unsafe { by_dims!(kernel_avx2, abandon, args.dims, args, row, out) };
             return;
         }
@@ -359,8 +386,27 @@ pub(crate) fn run_portable(
     budgets: &[f64; PORTABLE_LANES],
 ) -> [Outcome; PORTABLE_LANES] {
     lanes.run_with(query, dims, budgets, |args, row, out| {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("fma") {
+            // SAFETY: the CPU supports FMA (checked on the line above).
+            unsafe { by_dims!(kernel_portable_fma, abandon, args.dims, args, row, out) };
+            return;
+        }
         by_dims!(kernel_portable, abandon, args.dims, args, row, out);
     })
+}
+
+/// The portable kernel with hardware fused multiply-adds (x86-64 CPUs with FMA but without the
+/// AVX2 level, and the portable level when it is chosen explicitly); the same numbers as
+/// [`kernel_portable`], whose `f64::mul_add` is a C library call on x86-64.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+fn kernel_portable_fma<const ABANDON: bool, const DIMS: usize>(
+    args: &Args<'_, PORTABLE_LANES>,
+    row: &mut Vec<[f64; PORTABLE_LANES]>,
+    out: &mut [Outcome; PORTABLE_LANES],
+) {
+    kernel::<PORTABLE_LANES, ABANDON, DIMS>(args, row, out);
 }
 
 /// The inputs of one kernel call.
@@ -388,43 +434,19 @@ fn kernel<const L: usize, const ABANDON: bool, const DIMS: usize>(
     // zero, is the initial diagonal below).
     row.clear();
     row.resize(n, [f64::INFINITY; L]);
+    let row = row.as_mut_slice();
     let mut done = [false; L];
     for (j, cand) in args.data.chunks_exact(dims).take(args.max_len).enumerate() {
-        let Some((c0, c_rest)) = cand.split_first() else {
-            return;
-        };
-        let mut diag = if j == 0 { [0.0; L] } else { [f64::INFINITY; L] };
-        let mut left = [f64::INFINITY; L];
-        let mut row_min = [f64::INFINITY; L];
-        for (q, cell) in args.query.chunks_exact(dims).zip(row.iter_mut()) {
-            let Some((q0, q_rest)) = q.split_first() else {
-                return;
+        let diag0 = if j == 0 { 0.0 } else { f64::INFINITY };
+        let (left, row_min) = if DIMS == 0 {
+            row_generic::<L, ABANDON>(cand, args.query, dims, row, diag0)
+        } else {
+            let (points, _) = args.query.as_chunks::<DIMS>();
+            let Ok(c) = <&[[f64; L]; DIMS]>::try_from(cand) else {
+                return; // unreachable: chunks of DIMS
             };
-            let mut cost = [0.0; L];
-            for l in 0..L {
-                let t = q0 - c0[l];
-                cost[l] = t * t;
-            }
-            for (qd, cd) in q_rest.iter().zip(c_rest) {
-                for l in 0..L {
-                    let t = qd - cd[l];
-                    cost[l] += t * t;
-                }
-            }
-            let up = *cell;
-            let mut v = [0.0; L];
-            for l in 0..L {
-                v[l] = cost[l] + min2(min2(up[l], diag[l]), left[l]);
-            }
-            *cell = v;
-            diag = up;
-            left = v;
-            if ABANDON {
-                for l in 0..L {
-                    row_min[l] = min2(row_min[l], v[l]);
-                }
-            }
-        }
+            row_fixed::<L, ABANDON, DIMS>(c, points, row, diag0)
+        };
         // `left` is now column n - 1 of row j.
         let mut all_done = true;
         for l in 0..L {
@@ -448,6 +470,97 @@ fn kernel<const L: usize, const ABANDON: bool, const DIMS: usize>(
             return;
         }
     }
+}
+
+/// One row of the recurrence for a constant dimension: candidate point `c` (one lane vector
+/// per dimension, copied into locals so that it can stay in registers) against every query
+/// point, updating `row` in place. Returns the row's last cell and (with `ABANDON`) its minimum.
+#[inline(always)]
+fn row_fixed<const L: usize, const ABANDON: bool, const D: usize>(
+    c: &[[f64; L]; D],
+    query: &[[f64; D]],
+    row: &mut [[f64; L]],
+    diag0: f64,
+) -> ([f64; L], [f64; L]) {
+    let c: [[f64; L]; D] = *c;
+    let mut diag = [diag0; L];
+    let mut left = [f64::INFINITY; L];
+    let mut row_min = [f64::INFINITY; L];
+    for (q, cell) in query.iter().zip(row.iter_mut()) {
+        let mut cost = [0.0; L];
+        for l in 0..L {
+            let t = c[0][l] - q[0];
+            cost[l] = t * t;
+        }
+        for d in 1..D {
+            for l in 0..L {
+                let t = c[d][l] - q[d];
+                cost[l] = t.mul_add(t, cost[l]);
+            }
+        }
+        let up = *cell;
+        let mut v = [0.0; L];
+        for l in 0..L {
+            v[l] = cost[l] + min2(min2(up[l], diag[l]), left[l]);
+        }
+        *cell = v;
+        diag = up;
+        left = v;
+        if ABANDON {
+            for l in 0..L {
+                row_min[l] = min2(row_min[l], v[l]);
+            }
+        }
+    }
+    (left, row_min)
+}
+
+/// [`row_fixed`] with the dimension read at run time (`cand` has `dims` lane vectors, `query`
+/// `dims` values per point).
+#[inline(always)]
+fn row_generic<const L: usize, const ABANDON: bool>(
+    cand: &[[f64; L]],
+    query: &[f64],
+    dims: usize,
+    row: &mut [[f64; L]],
+    diag0: f64,
+) -> ([f64; L], [f64; L]) {
+    let mut diag = [diag0; L];
+    let mut left = [f64::INFINITY; L];
+    let mut row_min = [f64::INFINITY; L];
+    let Some((c0, c_rest)) = cand.split_first() else {
+        return (left, row_min);
+    };
+    for (q, cell) in query.chunks_exact(dims).zip(row.iter_mut()) {
+        let Some((q0, q_rest)) = q.split_first() else {
+            break;
+        };
+        let mut cost = [0.0; L];
+        for l in 0..L {
+            let t = c0[l] - q0;
+            cost[l] = t * t;
+        }
+        for (qd, cd) in q_rest.iter().zip(c_rest) {
+            for l in 0..L {
+                let t = cd[l] - qd;
+                cost[l] = t.mul_add(t, cost[l]);
+            }
+        }
+        let up = *cell;
+        let mut v = [0.0; L];
+        for l in 0..L {
+            v[l] = cost[l] + min2(min2(up[l], diag[l]), left[l]);
+        }
+        *cell = v;
+        diag = up;
+        left = v;
+        if ABANDON {
+            for l in 0..L {
+                row_min[l] = min2(row_min[l], v[l]);
+            }
+        }
+    }
+    (left, row_min)
 }
 
 /// Runs `query` against `candidates` in batches of `L`, in the given order.
@@ -569,6 +682,31 @@ mod tests {
         assert_eq!(out[0], Outcome::Finished(25.0 + 16.0 + 9.0));
         assert_eq!(out[1], Outcome::Finished(1.0));
         assert_eq!(out[2], Outcome::Finished(0.0));
+    }
+
+    #[test]
+    fn portable_without_hardware_fma_is_identical() {
+        // The copy that x86-64 CPUs without FMA run (`f64::mul_add` through the C library) gives
+        // the same numbers as the one this CPU selects.
+        let mut x = 0.37_f64;
+        let mut next = || {
+            x = (x * 3.9 * (1.0 - x)).clamp(0.01, 0.99);
+            x * 10.0 - 5.0
+        };
+        for dims in [1, 3, 8, 9] {
+            let q: Vec<f64> = (0..23 * dims).map(|_| next()).collect();
+            let cands: Vec<Vec<f64>> = (1..=PORTABLE_LANES)
+                .map(|k| (0..(5 * k + 3) * dims).map(|_| next()).collect())
+                .collect();
+            let mut lanes = Lanes::<PORTABLE_LANES>::new();
+            lanes.load(cands.iter().map(Vec::as_slice), dims);
+            let budgets = [f64::INFINITY; PORTABLE_LANES];
+            let selected = run_portable(&mut lanes, false, &q, dims, &budgets);
+            let library = lanes.run_with(&q, dims, &budgets, |args, row, out| {
+                by_dims!(kernel_portable, false, args.dims, args, row, out);
+            });
+            assert_eq!(selected, library, "dims {dims}");
+        }
     }
 
     #[test]

@@ -41,25 +41,6 @@ pub(crate) fn min2(a: f64, b: f64) -> f64 {
     if a < b { a } else { b }
 }
 
-/// Squared Euclidean distance, summed in dimension order starting from the first square (no
-/// `0.0 +`), no fused multiply-add. The batched kernels do exactly these operations per lane.
-#[inline(always)]
-pub(crate) fn sq_dist(p: &[f64], q: &[f64]) -> f64 {
-    let mut pairs = p.iter().zip(q);
-    let mut s = match pairs.next() {
-        Some((x, y)) => {
-            let t = x - y;
-            t * t
-        }
-        None => 0.0,
-    };
-    for (x, y) in pairs {
-        let t = x - y;
-        s += t * t;
-    }
-    s
-}
-
 fn check_pair(a: &Series<'_>, b: &Series<'_>) -> Result<()> {
     a.check(Which::A)?;
     b.check_dims(a.dims(), Which::B)

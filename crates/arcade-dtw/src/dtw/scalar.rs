@@ -4,9 +4,16 @@
 //! This is the reference every other kernel is checked against bit for bit: the batched kernels
 //! in [`super::batch`] perform the same floating-point operations in the same order per cell.
 //!
+//! The local costs of a row are computed first, across the row's columns (independent of each
+//! other, so they vectorise: `b` is copied once per call into a dimension-major scratch), then the
+//! recurrence runs along the row; the dimension is a constant for `D = 1..=8`. Each cost is still
+//! the same sequence of operations as in the definition below.
+//!
 //! # Definition
-//! With `c(i, j) = sum_d (a[i][d] - b[j][d])^2` (summed in dimension order, no fused
-//! multiply-add) and `D(-1, -1) = 0`, `D(-1, j) = D(i, -1) = inf` otherwise,
+//! With `c(i, j) = sum_d (a[i][d] - b[j][d])^2`, evaluated as `t_0 * t_0` for the first dimension
+//! and then one fused multiply-add `fma(t_d, t_d, s)` per further dimension in dimension order
+//! (`t_d = a[i][d] - b[j][d]`; one rounding per step), and `D(-1, -1) = 0`,
+//! `D(-1, j) = D(i, -1) = inf` otherwise,
 //!
 //! `D(i, j) = c(i, j) + min(min(D(i-1, j), D(i-1, j-1)), D(i, j-1))`
 //!
@@ -37,7 +44,7 @@
 //! batched kernel puts the candidates on the rows, like this kernel called as
 //! `(candidate, query)`, and then abandons at exactly the same row.
 
-use super::{Outcome, min2, sq_dist};
+use super::{Outcome, min2};
 
 /// Squared DTW cost of `a` (rows) against `b` (columns), both row-major with `dims` values per
 /// point, non-empty and of whole points (checked by the callers).
@@ -45,6 +52,11 @@ use super::{Outcome, min2, sq_dist};
 /// With `ABANDON`, stops with [`Outcome::Abandoned`] as soon as the minimum of a row exceeds
 /// `max_squared_cost` (`f64::INFINITY` never stops). `rows` is scratch space, reused between
 /// calls to avoid allocating.
+///
+/// On x86-64 CPUs with FMA this runs a copy compiled with the `fma` target feature (one
+/// instruction per fused multiply-add); elsewhere the same code, where `f64::mul_add` is the
+/// hardware instruction (aarch64) or the C library's correctly rounded `fma` (x86-64 without
+/// FMA: the same numbers, more slowly).
 pub(crate) fn squared_cost<const ABANDON: bool>(
     a: &[f64],
     b: &[f64],
@@ -53,6 +65,62 @@ pub(crate) fn squared_cost<const ABANDON: bool>(
     max_squared_cost: f64,
     rows: &mut Vec<f64>,
 ) -> Outcome {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("fma") {
+        // SAFETY: the CPU supports FMA (checked on the line above).
+        return unsafe { squared_cost_fma::<ABANDON>(a, b, dims, band, max_squared_cost, rows) };
+    }
+    by_dims::<ABANDON>(a, b, dims, band, max_squared_cost, rows)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "fma")]
+fn squared_cost_fma<const ABANDON: bool>(
+    a: &[f64],
+    b: &[f64],
+    dims: usize,
+    band: Option<usize>,
+    max_squared_cost: f64,
+    rows: &mut Vec<f64>,
+) -> Outcome {
+    by_dims::<ABANDON>(a, b, dims, band, max_squared_cost, rows)
+}
+
+/// The kernel with the dimension as a constant for 1..=8 (unrolled cost) or read at run time.
+#[inline(always)]
+fn by_dims<const ABANDON: bool>(
+    a: &[f64],
+    b: &[f64],
+    dims: usize,
+    band: Option<usize>,
+    max_squared_cost: f64,
+    rows: &mut Vec<f64>,
+) -> Outcome {
+    let t = max_squared_cost;
+    match dims {
+        1 => squared_cost_impl::<ABANDON, 1>(a, b, dims, band, t, rows),
+        2 => squared_cost_impl::<ABANDON, 2>(a, b, dims, band, t, rows),
+        3 => squared_cost_impl::<ABANDON, 3>(a, b, dims, band, t, rows),
+        4 => squared_cost_impl::<ABANDON, 4>(a, b, dims, band, t, rows),
+        5 => squared_cost_impl::<ABANDON, 5>(a, b, dims, band, t, rows),
+        6 => squared_cost_impl::<ABANDON, 6>(a, b, dims, band, t, rows),
+        7 => squared_cost_impl::<ABANDON, 7>(a, b, dims, band, t, rows),
+        8 => squared_cost_impl::<ABANDON, 8>(a, b, dims, band, t, rows),
+        _ => squared_cost_impl::<ABANDON, 0>(a, b, dims, band, t, rows),
+    }
+}
+
+/// `DIMS > 0`: the dimension as a constant (must equal `dims`); `DIMS = 0`: `dims` at run time.
+#[inline(always)]
+fn squared_cost_impl<const ABANDON: bool, const DIMS: usize>(
+    a: &[f64],
+    b: &[f64],
+    dims: usize,
+    band: Option<usize>,
+    max_squared_cost: f64,
+    rows: &mut Vec<f64>,
+) -> Outcome {
+    let dims = if DIMS == 0 { dims } else { DIMS };
     let n = a.len() / dims;
     let m = b.len() / dims;
     if n == 0 || m == 0 {
@@ -60,10 +128,21 @@ pub(crate) fn squared_cost<const ABANDON: bool>(
         return Outcome::Finished(f64::INFINITY);
     }
     let band = band.map(|w| w.max(n.abs_diff(m)));
-    // Two rows of m + 1 entries; entry j + 1 holds column j, entry 0 is column -1.
+    // Scratch: two rows of m + 1 entries (entry j + 1 holds column j, entry 0 is column -1), the
+    // local costs of the current row (m), and `b` transposed to dimension-major (`m * dims`,
+    // value d of point j at `d * m + j`) so that the costs of a row vectorise across columns.
     rows.clear();
-    rows.resize(2 * (m + 1), f64::INFINITY);
-    let (mut prev, mut cur) = rows.split_at_mut(m + 1);
+    rows.resize(2 * (m + 1) + m + m * dims, f64::INFINITY);
+    let (two_rows, rest) = rows.split_at_mut(2 * (m + 1));
+    let (costs, bt) = rest.split_at_mut(m);
+    for (j, q) in b.chunks_exact(dims).enumerate() {
+        for (d, &x) in q.iter().enumerate() {
+            if let Some(slot) = bt.get_mut(d * m + j) {
+                *slot = x;
+            }
+        }
+    }
+    let (mut prev, mut cur) = two_rows.split_at_mut(m + 1);
     // The virtual row -1: D(-1, -1) = 0, everything else infinite.
     prev[0] = 0.0;
     for (i, p) in a.chunks_exact(dims).enumerate() {
@@ -71,17 +150,33 @@ pub(crate) fn squared_cost<const ABANDON: bool>(
             None => (0, m - 1),
             Some(w) => (i.saturating_sub(w), i.saturating_add(w).min(m - 1)),
         };
+        // The local costs of columns lo..=hi: `t * t` for the first dimension, then one fused
+        // multiply-add per dimension (the definition above), each column independent.
+        let cs = &mut costs[lo..=hi];
+        for (d, (&pd, col)) in p.iter().zip(bt.chunks_exact(m)).enumerate() {
+            let col = &col[lo..=hi];
+            if d == 0 {
+                for (c, &x) in cs.iter_mut().zip(col) {
+                    let t = pd - x;
+                    *c = t * t;
+                }
+            } else {
+                for (c, &x) in cs.iter_mut().zip(col) {
+                    let t = pd - x;
+                    *c = t.mul_add(t, *c);
+                }
+            }
+        }
         // Column lo - 1 of this row is outside the band (or is column -1): infinite. The next
         // row may read it as its diagonal neighbour.
         cur[lo] = f64::INFINITY;
         let mut left = f64::INFINITY;
         let mut row_min = f64::INFINITY;
-        let cols = b.chunks_exact(dims).skip(lo).take(hi + 1 - lo);
         let ups = prev.get(lo..=hi + 1).unwrap_or(&[]).windows(2);
         let outs = cur.get_mut(lo + 1..=hi + 1).unwrap_or(&mut []);
-        for ((q, up_diag), out) in cols.zip(ups).zip(outs) {
+        for ((&c, up_diag), out) in cs.iter().zip(ups).zip(outs) {
             let (diag, up) = (up_diag[0], up_diag[1]);
-            let v = sq_dist(p, q) + min2(min2(up, diag), left);
+            let v = c + min2(min2(up, diag), left);
             *out = v;
             left = v;
             if ABANDON {
@@ -106,6 +201,26 @@ mod tests {
         match squared_cost::<false>(a, b, dims, band, f64::INFINITY, &mut Vec::new()) {
             Outcome::Finished(x) => x,
             Outcome::Abandoned { .. } => unreachable!(),
+        }
+    }
+
+    #[test]
+    fn library_fma_copy_is_identical() {
+        // The copy that CPUs without FMA run (`f64::mul_add` through the C library) gives the
+        // same numbers as the one this CPU selects.
+        let mut x = 0.61_f64;
+        let mut next = || {
+            x = (x * 3.9 * (1.0 - x)).clamp(0.01, 0.99);
+            x * 10.0 - 5.0
+        };
+        for dims in [1, 2, 8, 11] {
+            let a: Vec<f64> = (0..17 * dims).map(|_| next()).collect();
+            let b: Vec<f64> = (0..29 * dims).map(|_| next()).collect();
+            for band in [None, Some(3)] {
+                let selected = sq(&a, &b, dims, band);
+                let library = by_dims::<false>(&a, &b, dims, band, f64::INFINITY, &mut Vec::new());
+                assert_eq!(library, Outcome::Finished(selected), "dims {dims}");
+            }
         }
     }
 

@@ -22,18 +22,47 @@ pub fn rng(seed: u64) -> ChaCha8Rng {
     ChaCha8Rng::seed_from_u64(seed)
 }
 
+/// The local cost as the crate defines it bit for bit: `t_0 * t_0`, then `fma(t_d, t_d, s)` for
+/// the further dimensions in order (`t_d = a_d - b_d`).
+pub fn fused_cost(a: &[f64], b: &[f64]) -> f64 {
+    let mut s = 0.0;
+    for (d, (x, y)) in a.iter().zip(b).enumerate() {
+        let t = x - y;
+        s = if d == 0 { t * t } else { t.mul_add(t, s) };
+    }
+    s
+}
+
+/// The local cost with separate multiplications and additions (what dtaidistance and a plain
+/// loop compute): agrees with [`fused_cost`] to a few ulps, not bit for bit.
+pub fn unfused_cost(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| {
+            let t = x - y;
+            t * t
+        })
+        .sum()
+}
+
 /// The textbook full-matrix DTW (O(nm) memory, explicit boundary cases), written independently
-/// of the crate: returns the accumulated squared cost.
+/// of the crate, with the crate's local cost ([`fused_cost`]): returns the accumulated squared
+/// cost.
 pub fn naive_squared(a: &[f64], b: &[f64], dims: usize) -> f64 {
+    naive_squared_with(a, b, dims, fused_cost)
+}
+
+/// [`naive_squared`] with another local cost function.
+pub fn naive_squared_with(
+    a: &[f64],
+    b: &[f64],
+    dims: usize,
+    local: fn(&[f64], &[f64]) -> f64,
+) -> f64 {
     let n = a.len() / dims;
     let m = b.len() / dims;
     let cost = |i: usize, j: usize| -> f64 {
-        (0..dims)
-            .map(|d| {
-                let t = a[i * dims + d] - b[j * dims + d];
-                t * t
-            })
-            .sum()
+        local(&a[i * dims..(i + 1) * dims], &b[j * dims..(j + 1) * dims])
     };
     let mut acc = vec![vec![0.0f64; m]; n];
     for i in 0..n {
@@ -62,9 +91,7 @@ pub fn naive_banded_squared(a: &[f64], b: &[f64], dims: usize, w: usize) -> f64 
             if i.abs_diff(j) > w {
                 continue;
             }
-            let c: f64 = (0..dims)
-                .map(|d| (a[i * dims + d] - b[j * dims + d]).powi(2))
-                .sum();
+            let c = fused_cost(&a[i * dims..(i + 1) * dims], &b[j * dims..(j + 1) * dims]);
             let best = if i == 0 && j == 0 {
                 0.0
             } else {
