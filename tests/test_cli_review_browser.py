@@ -30,7 +30,8 @@ def candidates(cli, tmp_path_factory):
 
 def start_review(cli, demo, cands, out):
     proc = subprocess.Popen(
-        [cli, "review", cands, "--demo", demo, "-o", out],
+        # The command: the candidates file carries its demonstration (role original).
+        [cli, "review", cands, "-o", out],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,

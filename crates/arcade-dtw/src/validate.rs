@@ -29,21 +29,34 @@
 //! `B` too, `fl(P + sqrt(x)) > T`, and the candidate is rejected. The decision is always the one
 //! of the full computation; only `delta` is then a lower bound (flagged `abandoned`).
 //!
-//! # Parallelism
+//! # Parallelism and batching
 //! Candidates are processed in parallel with rayon, in the current thread pool (use
-//! `ThreadPool::install` to choose one). With the batched kernel the work is organised by
-//! accepted demonstration: for `i = 0..H`, the candidates still open and with `l != i` are sorted
-//! by length, packed `L` to a batch, and the batches run in parallel; abandoned candidates drop
-//! out of later batches, so early abandoning saves whole lanes. Results are in candidate order.
+//! `ThreadPool::install` to choose one). With the batched kernel the candidates are sorted by
+//! left-out index `l`, then length, and packed `L` to a batch; a parallel task takes up to
+//! four consecutive batches, interleaves them into lanes once and runs them against
+//! `A_0, A_1, ...` in turn (so each candidate's sum still runs over ascending `i`). A lane takes
+//! no part in the round of its own `l` (sorting by `l` makes that rare: most batches share one
+//! `l`) nor after its candidate was abandoned; once abandoning has closed enough lanes of a task
+//! to save a whole batch, its open candidates are repacked. Packing never changes a lane's
+//! numbers, so decisions do not depend on it, nor on the number of tasks (which follows the
+//! pool's size). Results are in candidate order.
+//!
+//! Keeping the interleaved batches for all `H` rounds, rather than repacking the open
+//! candidates for every accepted demonstration, removes the copy into lane order from all but
+//! the first round (it was 13% of the kernel's time at length 100) and the barrier between
+//! rounds.
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
-use crate::dtw::batch::{Lanes, Runner, SimdLevel, run_avx2, run_avx512, run_portable};
+use crate::dtw::batch::{self, Lanes, Runner, SimdLevel, run_avx2, run_avx512, run_portable};
 use crate::dtw::{Outcome, scalar};
 use crate::error::{Error, Result, Which};
 use crate::series::Series;
+
+/// Most batches of `L` candidates one parallel task of the batched path keeps interleaved.
+const MAX_TASK_BATCHES: usize = 4;
 
 /// Constant XORed into the seed of the stream that draws `l` (ASCII "arcdtwlo").
 pub const LEFT_OUT_DOMAIN: u64 = 0x6172_6364_7477_6c6f;
@@ -251,29 +264,21 @@ impl Validator {
         for (i, a) in accepted.iter().enumerate() {
             a.check_dims(dims, Which::Accepted(i))?;
         }
+        // Row i of the upper triangle in one call of the batched kernel (query `A_i`, candidates
+        // `A_{i+1..}`), bit-identical to the scalar kernel's `DTW(A_i, A_j)`.
+        let level = SimdLevel::detect();
+        let rows: Vec<Vec<f64>> = (0..h - 1)
+            .into_par_iter()
+            .map(|i| batch::squared_costs(accepted[i], &accepted[i + 1..], level))
+            .collect::<Result<_>>()?;
         let accepted: Vec<Vec<f64>> = accepted.iter().map(|a| a.data().to_vec()).collect();
-        let pairs: Vec<(usize, usize)> = (0..h)
-            .flat_map(|i| (i + 1..h).map(move |j| (i, j)))
-            .collect();
-        let pair_distances: Vec<f64> = pairs
-            .par_iter()
-            .map_init(Vec::new, |rows, &(i, j)| {
-                match scalar::squared_cost::<false>(
-                    &accepted[i],
-                    &accepted[j],
-                    dims,
-                    None,
-                    f64::INFINITY,
-                    rows,
-                ) {
-                    Outcome::Finished(x) | Outcome::Abandoned { row_min: x } => x.sqrt(),
-                }
-            })
-            .collect();
         let mut distances = vec![0.0; h * h];
-        for (&(i, j), &d) in pairs.iter().zip(&pair_distances) {
-            distances[i * h + j] = d;
-            distances[j * h + i] = d;
+        for (i, row) in rows.iter().enumerate() {
+            for (k, sq) in row.iter().enumerate() {
+                let (j, d) = (i + 1 + k, sq.sqrt());
+                distances[i * h + j] = d;
+                distances[j * h + i] = d;
+            }
         }
         let s_values: Vec<f64> = distances
             .chunks_exact(h)
@@ -462,44 +467,88 @@ impl Validator {
         candidates: &[Series<'_>],
         left_out: &[usize],
     ) -> Vec<Progress> {
+        // Sorted by left-out index, then length (then index): most batches hold candidates of one
+        // `l` (no lane idles in any round) and of similar lengths (little padding).
+        let mut order: Vec<usize> = (0..candidates.len()).collect();
+        order.sort_by_key(|&j| (left_out[j], candidates[j].len(), j));
+        // Enough tasks for the pool to balance, up to `MAX_TASK_BATCHES` batches each.
+        let batches = order.len().div_ceil(L);
+        let per_task =
+            (batches / (4 * rayon::current_num_threads()).max(1)).clamp(1, MAX_TASK_BATCHES);
+        let per_task = per_task * L;
+        let task_progress: Vec<Vec<Progress>> = order
+            .par_chunks(per_task)
+            .map_init(Vec::new, |lanes, task| {
+                self.run_task(runner, candidates, left_out, task, lanes)
+            })
+            .collect();
+        let mut progress = vec![Progress::default(); candidates.len()];
+        for (&j, p) in order.iter().zip(task_progress.iter().flatten()) {
+            progress[j] = *p;
+        }
+        progress
+    }
+
+    /// Algorithm 2 for the candidates `task` (indices into `candidates`): their batches are
+    /// interleaved once and run against every accepted demonstration in turn; they are only
+    /// repacked when abandoning has closed enough lanes to save a whole batch. Returns the
+    /// progress of each candidate of `task`, in order.
+    fn run_task<const L: usize>(
+        &self,
+        runner: Runner<L>,
+        candidates: &[Series<'_>],
+        left_out: &[usize],
+        task: &[usize],
+        lanes: &mut Vec<Lanes<L>>,
+    ) -> Vec<Progress> {
         let (ea, t, h) = (
             self.options.early_abandon,
             self.threshold,
             self.accepted.len(),
         );
-        let mut progress = vec![Progress::default(); candidates.len()];
-        // Sorted by length (then index) so that a batch wastes little on padding.
-        let mut order: Vec<usize> = (0..candidates.len()).collect();
-        order.sort_by_key(|&j| (candidates[j].len(), j));
-        let mut active = Vec::with_capacity(order.len());
+        let mut progress = vec![Progress::default(); task.len()];
+        // Positions (in `task`) of the loaded candidates, `L` per batch in order.
+        let mut packed: Vec<usize> = (0..task.len()).collect();
+        let load = |lanes: &mut Vec<Lanes<L>>, packed: &[usize]| {
+            for (b, chunk) in packed.chunks(L).enumerate() {
+                if lanes.len() <= b {
+                    lanes.push(Lanes::new());
+                }
+                lanes[b].load(chunk.iter().map(|&p| candidates[task[p]].data()), self.dims);
+            }
+        };
+        load(lanes, &packed);
         for (i, a) in self.accepted.iter().enumerate() {
-            active.clear();
-            active.extend(
-                order
-                    .iter()
-                    .copied()
-                    .filter(|&j| progress[j].is_open() && left_out[j] != i),
-            );
-            if active.is_empty() {
-                if progress.iter().all(|p| !p.is_open()) {
+            for (chunk, batch) in packed.chunks(L).zip(lanes.iter_mut()) {
+                // Lanes that take no part in this round (closed, or `l == i`) get a budget of
+                // minus infinity (abandoned at their first row) and their outcome is dropped.
+                let mut budgets = [f64::NEG_INFINITY; L];
+                let mut used = [false; L];
+                for ((b, u), &p) in budgets.iter_mut().zip(&mut used).zip(chunk) {
+                    if progress[p].is_open() && left_out[task[p]] != i {
+                        *b = progress[p].budget(ea, t);
+                        *u = true;
+                    }
+                }
+                if !used.contains(&true) {
+                    continue;
+                }
+                let out = runner(batch, ea, a, self.dims, &budgets);
+                for ((&p, &o), &u) in chunk.iter().zip(&out).zip(&used) {
+                    if u {
+                        let more = more_after(i, left_out[task[p]], h);
+                        progress[p].record(o, more, ea, t);
+                    }
+                }
+            }
+            if ea {
+                let open = packed.iter().filter(|&&p| progress[p].is_open()).count();
+                if open == 0 {
                     break;
                 }
-                continue;
-            }
-            let outcomes: Vec<[Outcome; L]> = active
-                .par_chunks(L)
-                .map_init(Lanes::<L>::new, |lanes, chunk| {
-                    lanes.load(chunk.iter().map(|&j| candidates[j].data()), self.dims);
-                    let mut budgets = [f64::NEG_INFINITY; L];
-                    for (b, &j) in budgets.iter_mut().zip(chunk) {
-                        *b = progress[j].budget(ea, t);
-                    }
-                    runner(lanes, ea, a, self.dims, &budgets)
-                })
-                .collect();
-            for (chunk, out) in active.chunks(L).zip(&outcomes) {
-                for (&j, &o) in chunk.iter().zip(out) {
-                    progress[j].record(o, more_after(i, left_out[j], h), ea, t);
+                if open.div_ceil(L) < packed.len().div_ceil(L) {
+                    packed.retain(|&p| progress[p].is_open());
+                    load(lanes, &packed);
                 }
             }
         }

@@ -444,3 +444,64 @@ fn left_out_index_is_the_documented_stream() {
         assert_eq!(left_out_index(99, k, 12), want);
     }
 }
+
+#[test]
+fn batched_tasks_and_repacking_match_the_scalar_path() {
+    // Enough candidates for tasks of several batches, most far from the accepted set (abandoned
+    // after one or two DTWs, which closes lanes and makes tasks repack), the others near it.
+    let mut r = rng(21);
+    let (h, dims) = (5, 3);
+    let accepted: Vec<Vec<f64>> = (0..h).map(|i| random_walk(&mut r, 14 + i, dims)).collect();
+    let candidates: Vec<Vec<f64>> = (0..700)
+        .map(|j| {
+            let len = 10 + j % 9;
+            let walk = random_walk(&mut r, len, dims);
+            if j % 3 == 0 {
+                let base = &accepted[j % h];
+                let n = len.min(base.len() / dims);
+                base[..n * dims]
+                    .iter()
+                    .zip(&walk)
+                    .map(|(a, e)| a + 0.05 * e)
+                    .collect()
+            } else {
+                walk.iter().map(|x| x * 3.0 + 4.0).collect()
+            }
+        })
+        .collect();
+    let acc = series(&accepted, dims);
+    let cands = series(&candidates, dims);
+    let v = Validator::new(&acc, 1.0).unwrap();
+    let with = |options: ValidatorOptions, threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let vo = v.clone().with_options(options).unwrap();
+        pool.install(|| vo.validate(&cands, 3, 50)).unwrap()
+    };
+    let scalar = |early_abandon| ValidatorOptions {
+        early_abandon,
+        kernel: Kernel::Scalar,
+    };
+    let full = with(scalar(false), 1);
+    let abandoning = with(scalar(true), 1);
+    let accepted_count = full.iter().filter(|d| d.accepted).count();
+    let abandoned = abandoning.iter().filter(|d| d.abandoned).count();
+    assert!(
+        accepted_count > 50 && abandoned > 300,
+        "{accepted_count} accepted, {abandoned} abandoned"
+    );
+    for level in SimdLevel::supported() {
+        for threads in [1, 3] {
+            for (early_abandon, want) in [(false, &full), (true, &abandoning)] {
+                let options = ValidatorOptions {
+                    early_abandon,
+                    kernel: Kernel::Batch(level),
+                };
+                let got = with(options, threads);
+                assert_eq!(&got, want, "{level}, {threads} threads, {options:?}");
+            }
+        }
+    }
+}

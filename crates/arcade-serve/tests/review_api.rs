@@ -198,7 +198,14 @@ fn the_api_serves_fk_poses_saves_decisions_and_writes_the_accepted_in_order() {
 
     // The link poses are the project's FK: the tip link's pose at every step
     // is the end-effector pose recorded in the candidates file.
-    let cands = read_dataset(&f.candidates).unwrap().episodes;
+    // The file holds the demonstration first (role original), then the candidates.
+    let cands: Vec<_> = read_dataset(&f.candidates)
+        .unwrap()
+        .episodes
+        .into_iter()
+        .filter(|e| e.meta.role != EpisodeRole::Original)
+        .collect();
+    assert_eq!(cands.len(), 4);
     let tip = links.iter().position(|l| *l == "gripper_link").unwrap();
     for (i, c) in cands.iter().enumerate() {
         let (status, body) = srv.get(&format!("/api/candidates/{i}"));
@@ -298,9 +305,24 @@ fn reopening_resumes_the_saved_decisions() {
 #[test]
 fn candidates_without_a_demo_and_outputs_over_the_input_are_refused() {
     let f = fixture();
-    let e = Review::open(
+    // `generate` writes the demonstration first, so its file alone is enough.
+    let review = Review::open(
         &ReviewInput {
             candidates: f.candidates.clone(),
+            ..ReviewInput::default()
+        },
+        &f.output,
+    )
+    .unwrap();
+    drop(review);
+    // A file of candidates only (no episode of role original) needs --demo.
+    let mut ds = read_dataset(&f.candidates).unwrap();
+    ds.episodes.retain(|e| e.meta.role != EpisodeRole::Original);
+    let bare = f.candidates.with_file_name("bare.mcap");
+    arcade_core::mcap_io::write_dataset(&bare, &ds).unwrap();
+    let e = Review::open(
+        &ReviewInput {
+            candidates: bare,
             ..ReviewInput::default()
         },
         &f.output,

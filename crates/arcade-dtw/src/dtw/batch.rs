@@ -28,7 +28,8 @@
 //! is read at *their own* final cell: lane `l` finishes at row `lens[l] - 1`. Since a cell only
 //! depends on cells of earlier or equal rows and columns, padding rows after a lane's final row
 //! cannot change it. Unused lanes get a one-point dummy candidate. Callers that care about speed
-//! group candidates of similar lengths ([`crate::Validator`] sorts them by length).
+//! group candidates of similar lengths ([`crate::Validator`] sorts them by left-out index, then
+//! length, and keeps each batch interleaved for all accepted demonstrations).
 //!
 //! The matrix is traversed with the *candidates* on the rows (outer loop) and the query on the
 //! columns (inner loop), so that all lanes share the row length (`n`, the query's) and a lane's
