@@ -76,7 +76,9 @@ def test_ctrl_c_keeps_decisions_and_writes_only_when_all_are_decided(cli, files,
     code, stdout, err = stop(p)
     assert code == 0, err
     assert "2 of 3 candidates accepted" in stdout
-    ids = [e.meta["id"] for e in arcade.load_dataset(cands).episodes]
+    ids = [
+        e.meta["id"] for e in arcade.load_dataset(cands).episodes if e.meta["role"] != "original"
+    ]
     written = arcade.load_dataset(out)
     assert [e.meta["id"] for e in written.episodes][1:] == [ids[1], ids[2]]
     assert [e.meta["role"] for e in written.episodes] == ["original", "accepted", "accepted"]
@@ -123,8 +125,17 @@ def test_bad_requests_of_the_command(cli, files, tmp_path):
         check=False,
     )
     assert r.returncode == 2 and "--allow-remote" in r.stderr, r.stderr
+    # Candidates without their demonstration (no episode of role original) need --demo.
+    data = arcade.load_dataset(cands)
+    bare = tmp_path / "bare.mcap"
+    arcade.write_dataset(
+        bare,
+        [e for e in data.to_native() if e.meta["role"] != "original"],
+        meta=data.meta,
+        urdf=data.urdf,
+    )
     r = subprocess.run(
-        [cli, "review", cands, "-o", out], capture_output=True, text=True, check=False
+        [cli, "review", bare, "-o", out], capture_output=True, text=True, check=False, timeout=60
     )
     assert r.returncode == 2 and "--demo" in r.stderr, r.stderr
     assert "panicked" not in r.stderr

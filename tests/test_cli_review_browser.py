@@ -130,7 +130,8 @@ def test_review_page_draws_and_records_decisions(cli, candidates, tmp_path):
     written = arcade.load_dataset(out)
     source = arcade.load_dataset(cands)
     ids = [e.meta["id"] for e in written.episodes]
-    cand_ids = [e.meta["id"] for e in source.episodes]
+    cand_ids = [e.meta["id"] for e in source.episodes if e.meta["role"] != "original"]
+    assert source.episodes[0].meta["role"] == "original"
     demo_id = arcade.load_dataset(demo).episodes[0].meta["id"]
     assert ids == [demo_id, cand_ids[0], cand_ids[3], cand_ids[4]]
     assert [e.meta["role"] for e in written.episodes] == ["original"] + ["accepted"] * 3

@@ -29,7 +29,8 @@ def files(cli, tmp_path_factory):
 def with_bad_candidates(cands, out):
     """The candidates plus two bad ones: a joint jump and a detour of the end effector."""
     data = arcade.load_dataset(cands)
-    natives = data.to_native()
+    # Candidates only: without the demonstration (role original) `generate` writes first.
+    natives = [e for e in data.to_native() if e.meta["role"] != "original"]
     base = natives[0]
     joints = np.array(base.joints)
     mid = len(joints) // 2
@@ -153,7 +154,9 @@ def test_review_server_from_python(files, tmp_path):
     t.join(20)
     assert not t.is_alive()
     assert result["report"]["accepted"] == 2
-    ids = [e.meta["id"] for e in arcade.load_dataset(cands).episodes]
+    ids = [
+        e.meta["id"] for e in arcade.load_dataset(cands).episodes if e.meta["role"] != "original"
+    ]
     written = arcade.load_dataset(out)
     assert [e.meta["id"] for e in written.episodes][1:] == [ids[1], ids[2]]
     assert all(e.meta["role"] == "accepted" for e in written.episodes[1:])
