@@ -10,6 +10,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use arcade_core::retarget::StepOutcome;
 use arcade_core::{KinematicChain, Robot};
 use nalgebra::Isometry3;
 use serde_json::{Value, json};
@@ -325,11 +326,11 @@ fn ik_worker(chain: KinematicChain, options: TeleopOptions, h: SessionHandle, rx
         let (m, name) = joint_margin(&chain, &answer.q);
         let mut st = lock(&h.inner.stats);
         st.goals += 1;
-        let unreachable = answer.outcome_name() == "unreachable";
+        let unreachable = matches!(answer.step.outcome, StepOutcome::Unreachable { .. });
         if unreachable {
             st.unreachable += 1;
         }
-        if answer.outcome_name() == "limited" {
+        if matches!(answer.step.outcome, StepOutcome::Jump { .. }) {
             st.limited += 1;
         }
         let entered = unreachable && !st.in_unreachable;

@@ -40,7 +40,6 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use arcade_core::demo::Demonstration;
 use arcade_core::scene::Scene;
 use arcade_core::{KinematicChain, Robot};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
@@ -101,25 +100,10 @@ struct Shared {
 
 impl Shared {
     fn links(&self, q: &[f64], closed: bool) -> Vec<Vec<f64>> {
-        let demo = Demonstration {
-            meta: arcade_core::retarget::ar_meta("live", &self.robot.name, &self.chain.name, None),
-            joint_names: self.chain.joint_names(),
-            times_s: vec![0.0],
-            joints: vec![q.to_vec()],
-            ee_poses: vec![self.chain.fk_unchecked(q)],
-            gripper_closed: vec![closed],
-            finger_opening_m: None,
-        };
-        let poser = LinkPoser::new(&self.robot, &self.chain, &self.drawn);
-        match poser.and_then(|p| p.poses(&demo)) {
-            Ok(mut rows) => rows
-                .pop()
-                .unwrap_or_default()
-                .chunks(7)
-                .map(<[f64]>::to_vec)
-                .collect(),
-            Err(_) => Vec::new(),
-        }
+        LinkPoser::new(&self.robot, &self.chain, &self.drawn)
+            .and_then(|p| p.row(q, None, closed))
+            .map(|row| row.chunks(7).map(<[f64]>::to_vec).collect())
+            .unwrap_or_default()
     }
 }
 

@@ -200,23 +200,47 @@ impl<'a> LinkPoser<'a> {
         let mut links = vec![Transform::IDENTITY; self.robot.links.len()];
         let mut out = Vec::with_capacity(demo.len());
         for (i, q) in demo.joints.iter().enumerate() {
-            self.chain.full_joint_values(q, &mut full)?;
-            for &(j, upper) in &self.fingers {
-                let v = match &demo.finger_opening_m {
-                    Some(f) => f.get(i).map_or(0.0, |o| 0.5 * o),
-                    None if demo.gripper_closed.get(i).copied().unwrap_or(false) => 0.0,
-                    None => upper,
-                };
-                full[j] = v.clamp(0.0, upper.max(0.0));
-            }
-            self.robot.link_poses(&full, &mut links)?;
-            let base_inv = links[self.base].inverse();
-            let mut row = Vec::with_capacity(7 * self.drawn.len());
-            for &l in self.drawn {
-                row.extend_from_slice(&pose7(&base_inv.mul(&links[l])));
-            }
-            out.push(row);
+            let opening = demo
+                .finger_opening_m
+                .as_ref()
+                .map(|f| f.get(i).copied().unwrap_or(0.0));
+            let closed = demo.gripper_closed.get(i).copied().unwrap_or(false);
+            out.push(self.row_into(q, opening, closed, &mut full, &mut links)?);
         }
         Ok(out)
+    }
+
+    /// The drawn links' poses (`7 * drawn.len()` numbers) at one configuration `q`, the
+    /// fingers at `opening` (m, half to each finger) or, without one, closed or fully open.
+    pub fn row(&self, q: &[f64], opening: Option<f64>, closed: bool) -> Result<Vec<f64>> {
+        let mut full = vec![0.0; self.robot.joints.len()];
+        let mut links = vec![Transform::IDENTITY; self.robot.links.len()];
+        self.row_into(q, opening, closed, &mut full, &mut links)
+    }
+
+    fn row_into(
+        &self,
+        q: &[f64],
+        opening: Option<f64>,
+        closed: bool,
+        full: &mut [f64],
+        links: &mut [Transform],
+    ) -> Result<Vec<f64>> {
+        self.chain.full_joint_values(q, full)?;
+        for &(j, upper) in &self.fingers {
+            let v = match opening {
+                Some(o) => 0.5 * o,
+                None if closed => 0.0,
+                None => upper,
+            };
+            full[j] = v.clamp(0.0, upper.max(0.0));
+        }
+        self.robot.link_poses(full, links)?;
+        let base_inv = links[self.base].inverse();
+        let mut row = Vec::with_capacity(7 * self.drawn.len());
+        for &l in self.drawn {
+            row.extend_from_slice(&pose7(&base_inv.mul(&links[l])));
+        }
+        Ok(row)
     }
 }
