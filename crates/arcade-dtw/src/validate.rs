@@ -23,10 +23,11 @@
 //! Floating-point addition of a non-negative number never decreases a sum, so once the partial
 //! sum of a candidate's completed DTWs exceeds `T`, its final `delta` does too: it is rejected
 //! without computing the rest. Inside one DTW with partial sum `P` the kernel gets a squared-cost
-//! budget `B`, the largest `x` with `fl(P + sqrt(x)) <= T` (found by bisection on the bit
-//! pattern, so that rounding is accounted for exactly; in real numbers `B ~ (T - P)^2`). Once a
-//! whole row of the cost matrix has its minimum above `B`, the final squared cost `x` is above
-//! `B` too, `fl(P + sqrt(x)) > T`, and the candidate is rejected. The decision is always the one
+//! budget `B'`, an upper bound (by a few ulps of `T` in the sum) of the largest `x` with
+//! `fl(P + sqrt(x)) <= T` that accounts for the rounding of `sqrt` and `+` (see
+//! `squared_budget`; in real numbers `B' ~ (T - P)^2`). Once a whole (tested) row of the cost
+//! matrix has its minimum above `B'`, the final squared cost `x` is above it too,
+//! `fl(P + sqrt(x)) > T`, and the candidate is rejected. The decision is always the one
 //! of the full computation; only `delta` is then a lower bound (flagged `abandoned`).
 //!
 //! # Parallelism and batching
@@ -220,30 +221,30 @@ fn more_after(i: usize, l: usize, h: usize) -> bool {
     i < last
 }
 
-/// The largest squared cost `x >= 0` with `fl(partial + sqrt(x)) <= threshold`:
-/// `f64::INFINITY` if every `x` fits, `f64::NEG_INFINITY` if none does.
+/// A squared-cost budget for a DTW that follows a partial sum `partial`: a number `B' >= B`,
+/// where `B` is the largest squared cost `x >= 0` with `fl(partial + sqrt(x)) <= threshold`
+/// (every `x > B'` is therefore rejected); `f64::INFINITY` if every `x` fits,
+/// `f64::NEG_INFINITY` if none does. `sqrt(B')` exceeds `sqrt(B)` by a few ulps of `T` at most.
 ///
-/// `x -> fl(partial + sqrt(x))` is non-decreasing (correctly rounded `sqrt` and `+` are
-/// monotone) and non-negative doubles are ordered like their bit patterns, so bisection on the
-/// bits finds the boundary exactly in at most 63 steps.
+/// Derivation (round to nearest, `u = 2^-53`): if `fl(P + s) <= T` with `s = fl(sqrt(x))`, the
+/// exact sum `P + s` is at most half an ulp above the rounded one, so `s <= D = T - P + u T`, and
+/// `sqrt(x) <= s / (1 - u)`. The computed `d = fl(fl(T - P) + 2^-50 T) + MIN_POSITIVE` is at least
+/// `D` (each of its two roundings is below `u T`, which the extra `2^-50 T = 8 u T` covers; `MIN_POSITIVE`
+/// covers subnormal `T`), and `fl(d * d) * (1 + 2^-49)` is at least `D^2 / (1 - u)^2` (two more
+/// roundings). The kernels only ever compare row minima against the budget, so an upper bound
+/// is all that exactness needs: a candidate is abandoned only where its final sum would exceed
+/// `T`, and its decision is taken from the sum itself otherwise. (An exact `B`, by bisection
+/// on the bit pattern, costs about 63 square roots per candidate and round: a tenth of the
+/// work at length 100.)
 pub(crate) fn squared_budget(partial: f64, threshold: f64) -> f64 {
-    let fits = |x: f64| partial + x.sqrt() <= threshold;
-    if !fits(0.0) {
+    if !(partial <= threshold) {
         return f64::NEG_INFINITY;
     }
-    if fits(f64::INFINITY) {
+    if threshold == f64::INFINITY {
         return f64::INFINITY;
     }
-    let (mut lo, mut hi) = (0u64, f64::INFINITY.to_bits());
-    while hi - lo > 1 {
-        let mid = lo + (hi - lo) / 2;
-        if fits(f64::from_bits(mid)) {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    f64::from_bits(lo)
+    let d = ((threshold - partial) + threshold * (2.0f64).powi(-50)) + f64::MIN_POSITIVE;
+    (d * d) * (1.0 + (2.0f64).powi(-49))
 }
 
 impl Validator {
@@ -397,12 +398,20 @@ impl Validator {
             });
         }
         let index = |j: usize| indices[j];
-        for (j, c) in candidates.iter().enumerate() {
+        // In parallel (serial passes over the input and the draws of `l` are work that does not
+        // scale with the threads, visible at two threads on short series); the error is the
+        // one of the first bad candidate, as in a serial loop.
+        let bad = candidates.par_iter().enumerate().find_first(|(j, c)| {
+            c.check_dims(self.dims, Which::Candidate(index(*j)))
+                .is_err()
+        });
+        if let Some((j, c)) = bad {
             c.check_dims(self.dims, Which::Candidate(index(j)))?;
         }
         let h = self.accepted.len();
-        let left_out: Vec<usize> = (0..candidates.len())
-            .map(|j| left_out_index(seed, index(j), h))
+        let left_out: Vec<usize> = indices
+            .par_iter()
+            .map(|&k| left_out_index(seed, k, h))
             .collect();
         let progress = match self.options.kernel {
             Kernel::Scalar => self.run_scalar(candidates, &left_out),
@@ -561,9 +570,31 @@ impl Validator {
 mod tests {
     use super::*;
 
+    /// The exact boundary, by bisection on the bit pattern (`x -> fl(p + sqrt(x))` is
+    /// non-decreasing and non-negative doubles are ordered like their bits).
+    fn exact_budget(p: f64, t: f64) -> f64 {
+        let fits = |x: f64| p + x.sqrt() <= t;
+        if !fits(0.0) {
+            return f64::NEG_INFINITY;
+        }
+        if fits(f64::INFINITY) {
+            return f64::INFINITY;
+        }
+        let (mut lo, mut hi) = (0u64, f64::INFINITY.to_bits());
+        while hi - lo > 1 {
+            let mid = lo + (hi - lo) / 2;
+            if fits(f64::from_bits(mid)) {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        f64::from_bits(lo)
+    }
+
     #[test]
-    fn budget_is_exact_boundary() {
-        for &(p, t) in &[
+    fn budget_bounds_the_exact_boundary_tightly() {
+        let mut cases = vec![
             (0.0, 1.0),
             (999.99, 1000.0),
             (3.0, 10.0),
@@ -571,15 +602,35 @@ mod tests {
             (1e-300, 1e-290),
             (1.0, 1.0),
             (0.0, 0.0),
-        ] {
+            (1e6, 1e6 + 1e-9),
+            (0.0, 5e-324),
+            (0.0, 1e-310),
+        ];
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for _ in 0..20_000 {
+            let t: f64 = 10f64.powf(rng.random_range(-12.0..12.0));
+            // Partial sums anywhere below T, many within a few ulps of it.
+            let p = match rng.random_range(0..3) {
+                0 => t * rng.random_range(0.0..1.0),
+                1 => t * (1.0 - 1e-12 * rng.random_range(0.0..1.0)),
+                _ => f64::from_bits(t.to_bits() - rng.random_range(0..64u64)),
+            };
+            cases.push((p, t));
+        }
+        for (p, t) in cases {
+            let exact = exact_budget(p, t);
             let b = squared_budget(p, t);
-            assert!(p + b.sqrt() <= t, "{p} {t}");
-            assert!(p + b.next_up().sqrt() > t, "{p} {t}");
+            assert!(b >= exact, "{p} {t}: {b} < {exact}");
+            // Tight: in the sum, a few ulps of T above the boundary.
+            assert!(
+                b.sqrt() - exact.sqrt() <= 1e-14 * t + 1e-150,
+                "{p} {t}: {b} vs {exact}"
+            );
+            // Every x above the budget is rejected.
+            assert!(!(p + b.next_up().sqrt() <= t), "{p} {t}");
         }
         assert_eq!(squared_budget(2.0, 1.0), f64::NEG_INFINITY);
         assert_eq!(squared_budget(2.0, f64::INFINITY), f64::INFINITY);
-        // Rounding counts: 1 + sqrt(x) rounds to 1 for x up to about (2^-53)^2.
-        assert!(squared_budget(1.0, 1.0) > 0.0);
     }
 
     #[test]

@@ -162,8 +162,12 @@ fn near_threshold_workload(h: usize, count: usize, dims: usize, seed: u64) -> Wo
             let k = first_index + j as u64;
             let n = accepted[0].len() / dims - (j % 5).min(3);
             let noise = random_walk(&mut r, n, dims);
+            // Most candidates sit at or near the threshold; every tenth is far above it, which
+            // early abandoning (tested on every eighth row only) must stop even with H = 2.
             let target = if j % 2 == 0 {
                 naive.threshold
+            } else if j % 10 == 9 {
+                naive.threshold * 3.0
             } else {
                 naive.threshold * (0.9 + 0.2 * (j as f64 / count as f64))
             };

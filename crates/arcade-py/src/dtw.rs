@@ -1,7 +1,7 @@
 //! Bindings of `arcade-dtw`: `dtw_distance` and `dtw_validate` (Algorithm 2).
 //!
 //! Conversion only: arrays are checked to be 2-D `(n, D)` float64 and copied into row-major
-//! buffers while the GIL is held (so that Python code running while it is released cannot change
+//! buffers while the GIL is held (contiguous ones in parallel) (so that Python code running while it is released cannot change
 //! them under us; the copy is O(n D), the work O(n m D) per pair), then the library call runs in
 //! `py.detach`. Every other check (matching dimensions, empty series, NaN, beta, at least two
 //! accepted demonstrations) is the library's, mapped by `crate::errors::dtw_error`.
@@ -10,6 +10,7 @@ use arcade_dtw::{Series, Validator, ValidatorOptions};
 use numpy::{IntoPyArray, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyModule};
+use rayon::prelude::*;
 
 use crate::errors::dtw_error;
 
@@ -29,6 +30,31 @@ impl OwnedSeries {
             _ => array.as_array().iter().copied().collect(),
         };
         Self { data, dims }
+    }
+
+    /// Copies every array; C-contiguous ones (the usual case) in parallel on the module's
+    /// pool. The copies are plain memory copies that touch no Python object, so they may run
+    /// on other threads while this one holds the GIL; Python code cannot run meanwhile.
+    fn from_arrays(arrays: &[PyReadonlyArray2<'_, f64>]) -> Vec<Self> {
+        let views: Vec<Result<(&[f64], usize), Self>> = arrays
+            .iter()
+            .map(|a| match a.as_slice() {
+                Ok(slice) if a.is_c_contiguous() => Ok((slice, a.shape()[1])),
+                _ => Err(Self::from_array(a)),
+            })
+            .collect();
+        crate::parallel::install(|| {
+            views
+                .into_par_iter()
+                .map(|v| match v {
+                    Ok((slice, dims)) => Self {
+                        data: slice.to_vec(),
+                        dims,
+                    },
+                    Err(owned) => owned,
+                })
+                .collect()
+        })
     }
 
     fn series(&self) -> arcade_dtw::Result<Series<'_>> {
@@ -92,8 +118,8 @@ fn dtw_validate<'py>(
     first_index: u64,
     early_abandon: bool,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let accepted: Vec<OwnedSeries> = accepted.iter().map(OwnedSeries::from_array).collect();
-    let candidates: Vec<OwnedSeries> = candidates.iter().map(OwnedSeries::from_array).collect();
+    let accepted = OwnedSeries::from_arrays(&accepted);
+    let candidates = OwnedSeries::from_arrays(&candidates);
     let out = py
         .detach(|| {
             crate::parallel::install(|| -> arcade_dtw::Result<ValidateOutput> {

@@ -13,7 +13,7 @@
 //! # Speed
 //! Per cell and lane vector the kernel issues `2 D + 3` floating-point instructions (`D`
 //! subtractions, one multiplication, `D - 1` fused multiply-adds, two `min`, one addition; one
-//! more `min` when abandoning): 19 at `D = 8`, the arithmetic ceiling of BENCHMARKS.md section 1
+//! more `min` on the rows where abandoning is tested): 19 at `D = 8`, the arithmetic ceiling of BENCHMARKS.md section 1
 //! (about 2.7e9 cells/s per core for AVX-512 on the project's 2-core machines: two 512-bit FP
 //! ports). For `D = 1..=8` the dimension is a constant, the candidate's point is held in
 //! registers for a whole row (16 registers for `D = 8` at 16 lanes), the query values are
@@ -72,13 +72,15 @@
 //! multiply-add in its baseline (NEON), so its portable kernel is fast.
 //!
 //! # Early abandoning
-//! With per-lane budgets the kernel tracks each lane's row minimum; a lane whose row minimum
-//! exceeds its budget is finished as abandoned (exact, see [`super::scalar`]), and
-//! the batch stops as soon as every lane is finished or abandoned.
+//! With per-lane budgets the kernel computes each lane's row minimum on every
+//! [`super::ABANDON_EVERY`]-th row (the rows the scalar kernel tests); a lane whose row minimum
+//! there exceeds its budget is finished as abandoned (exact, see [`super::scalar`]), and the
+//! batch stops as soon as every lane is finished or abandoned. The other rows run the loop of
+//! the full computation, without the extra `min`.
 
 use std::fmt;
 
-use super::{Outcome, min2};
+use super::{ABANDON_EVERY, Outcome, min2};
 use crate::error::{Error, Result, Which};
 use crate::series::Series;
 
@@ -437,18 +439,42 @@ fn kernel<const L: usize, const ABANDON: bool, const DIMS: usize>(
     row.resize(n, [f64::INFINITY; L]);
     let row = row.as_mut_slice();
     let mut done = [false; L];
+    // The next row at which an open lane ends: lanes are only looked at on such rows and on
+    // tested rows (at length 100 a lane loop after every row cost a few percent).
+    let next_end = |done: &[bool; L]| {
+        (0..L)
+            .filter(|&l| !done[l])
+            .map(|l| args.lens[l])
+            .min()
+            .unwrap_or(0)
+    };
+    let mut end = next_end(&done);
     for (j, cand) in args.data.chunks_exact(dims).take(args.max_len).enumerate() {
         let diag0 = if j == 0 { 0.0 } else { f64::INFINITY };
+        // Row minima are computed and tested on every `ABANDON_EVERY`-th row only (the rows
+        // the scalar kernel tests; a lane's own last row is never tested, below).
+        let test = ABANDON && (j + 1).is_multiple_of(ABANDON_EVERY);
         let (left, row_min) = if DIMS == 0 {
-            row_generic::<L, ABANDON>(cand, args.query, dims, row, diag0)
+            if test {
+                row_generic::<L, true>(cand, args.query, dims, row, diag0)
+            } else {
+                row_generic::<L, false>(cand, args.query, dims, row, diag0)
+            }
         } else {
             let (points, _) = args.query.as_chunks::<DIMS>();
             let Ok(c) = <&[[f64; L]; DIMS]>::try_from(cand) else {
                 return; // unreachable: chunks of DIMS
             };
-            row_fixed::<L, ABANDON, DIMS>(c, points, row, diag0)
+            if test {
+                row_fixed::<L, true, DIMS>(c, points, row, diag0)
+            } else {
+                row_fixed::<L, false, DIMS>(c, points, row, diag0)
+            }
         };
         // `left` is now column n - 1 of row j.
+        if j + 1 != end && !test {
+            continue;
+        }
         let mut all_done = true;
         for l in 0..L {
             if done[l] {
@@ -458,7 +484,7 @@ fn kernel<const L: usize, const ABANDON: bool, const DIMS: usize>(
                 // A lane's last row is never checked for abandoning (like the scalar kernel).
                 out[l] = Outcome::Finished(left[l]);
                 done[l] = true;
-            } else if ABANDON && row_min[l] > args.budgets[l] {
+            } else if test && row_min[l] > args.budgets[l] {
                 out[l] = Outcome::Abandoned {
                     row_min: row_min[l],
                 };
@@ -470,6 +496,7 @@ fn kernel<const L: usize, const ABANDON: bool, const DIMS: usize>(
         if all_done {
             return;
         }
+        end = next_end(&done);
     }
 }
 
@@ -712,15 +739,23 @@ mod tests {
 
     #[test]
     fn abandoning_lanes_stop() {
-        let q = [0.0, 1.0, 2.0];
-        let c = [0.0, 2.0, 2.0];
+        // The scalar kernel's test case: 20 candidate rows of 0 against a query of two 10s; the
+        // minimum of row i is 100 (i + 1), rows 7 and 15 are tested, the final cost is 2000.
+        let q = [10.0, 10.0];
+        let c = [0.0; 20];
         let mut lanes = Lanes::<PORTABLE_LANES>::new();
-        lanes.load([&c[..], &c[..]], 1);
-        let mut budgets = [f64::INFINITY; PORTABLE_LANES];
-        budgets[1] = 0.5;
+        lanes.load([&c[..], &c[..], &c[..], &c[..]], 1);
+        let budgets = [f64::INFINITY, 750.0, 850.0, 1999.0];
         let out = run_portable(&mut lanes, true, &q, 1, &budgets);
-        assert_eq!(out[0], Outcome::Finished(1.0));
-        // Candidate rows: [0, 1, 5], [4, 1, 1], [8, 2, 1]: the min of row 1 is 1 > 0.5.
-        assert_eq!(out[1], Outcome::Abandoned { row_min: 1.0 });
+        assert_eq!(out[0], Outcome::Finished(2000.0));
+        assert_eq!(out[1], Outcome::Abandoned { row_min: 800.0 });
+        assert_eq!(out[2], Outcome::Abandoned { row_min: 1600.0 });
+        assert_eq!(out[3], Outcome::Finished(2000.0));
+        let query = Series::new(&q, 1).unwrap();
+        let cands = vec![Series::new(&c, 1).unwrap(); 4];
+        for level in SimdLevel::supported() {
+            let got = squared_costs_or_abandon(query, &cands, &budgets, level).unwrap();
+            assert_eq!(got, [Some(2000.0), None, None, Some(2000.0)], "{level}");
+        }
     }
 }

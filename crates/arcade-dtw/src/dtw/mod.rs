@@ -34,6 +34,24 @@ pub(crate) enum Outcome {
     },
 }
 
+/// The abandoning kernels test the row minimum only on every `ABANDON_EVERY`-th row (rows
+/// `ABANDON_EVERY - 1, 2 * ABANDON_EVERY - 1, ...`, never the last one) and compute it only there.
+///
+/// Row minima never decrease down the matrix (see [`scalar`]), so testing fewer rows is still
+/// exact: a candidate is abandoned at most `ABANDON_EVERY - 1` rows later than with a test on
+/// every row, never wrongly. It takes the per-cell `min` of the row minimum and the per-lane
+/// test out of 7 of every 8 rows; with a test on every row, abandoning ran slower than the full
+/// computation on the BENCHMARKS.md workload at length 100 (8.7x against 10.2x dtaidistance's
+/// rate, one thread), because most rejected candidates cross the threshold only in their last
+/// accepted demonstration or two. Every kernel uses the same rows, so their lower bounds agree.
+pub(crate) const ABANDON_EVERY: usize = 8;
+
+/// Whether an abandoning kernel tests row `i` of `n` (see [`ABANDON_EVERY`]).
+#[inline(always)]
+pub(crate) fn tests_row(i: usize, n: usize) -> bool {
+    (i + 1).is_multiple_of(ABANDON_EVERY) && i + 1 < n
+}
+
 /// `min` as one `minpd`-style compare-and-select. Exact for the values DTW produces (no NaN, no
 /// `-0.0`), so every kernel agrees on it whatever the argument order.
 #[inline(always)]

@@ -36,7 +36,8 @@
 //! `c >= 0`, so every cell of row `i + 1` is `>=` the minimum of row `i` (by induction along the
 //! row), in floating point as well as in exact arithmetic. Hence once the minimum of a whole row
 //! exceeds `max_squared_cost`, the final squared cost does too, and the kernel may stop:
-//! `Abandoned { row_min }` carries that row minimum as a lower bound of the result. The last row
+//! `Abandoned { row_min }` carries that row minimum as a lower bound of the result. Only every
+//! [`super::ABANDON_EVERY`]-th row is tested (which is still exact, and cheaper); the last row
 //! is not checked (its end is the exact result, returned as such).
 //!
 //! Which rows are checked depends on the orientation: the row minima of `(a, b)` and of `(b, a)`
@@ -44,7 +45,7 @@
 //! batched kernel puts the candidates on the rows, like this kernel called as
 //! `(candidate, query)`, and then abandons at exactly the same row.
 
-use super::{Outcome, min2};
+use super::{Outcome, min2, tests_row};
 
 /// Squared DTW cost of `a` (rows) against `b` (columns), both row-major with `dims` values per
 /// point, non-empty and of whole points (checked by the callers).
@@ -171,7 +172,6 @@ fn squared_cost_impl<const ABANDON: bool, const DIMS: usize>(
         // row may read it as its diagonal neighbour.
         cur[lo] = f64::INFINITY;
         let mut left = f64::INFINITY;
-        let mut row_min = f64::INFINITY;
         let ups = prev.get(lo..=hi + 1).unwrap_or(&[]).windows(2);
         let outs = cur.get_mut(lo + 1..=hi + 1).unwrap_or(&mut []);
         for ((&c, up_diag), out) in cs.iter().zip(ups).zip(outs) {
@@ -179,13 +179,18 @@ fn squared_cost_impl<const ABANDON: bool, const DIMS: usize>(
             let v = c + min2(min2(up, diag), left);
             *out = v;
             left = v;
-            if ABANDON {
-                row_min = min2(row_min, v);
-            }
         }
-        // The last row needs no check: its end is the exact result, which is returned instead.
-        if ABANDON && i + 1 < n && row_min > max_squared_cost {
-            return Outcome::Abandoned { row_min };
+        // Only every `ABANDON_EVERY`-th row is tested, never the last one (its end is the exact
+        // result, which is returned instead).
+        if ABANDON && tests_row(i, n) {
+            let row_min = cur
+                .get(lo + 1..=hi + 1)
+                .unwrap_or(&[])
+                .iter()
+                .fold(f64::INFINITY, |m, &v| min2(m, v));
+            if row_min > max_squared_cost {
+                return Outcome::Abandoned { row_min };
+            }
         }
         std::mem::swap(&mut prev, &mut cur);
     }
@@ -267,14 +272,32 @@ mod tests {
         let a = [0.0, 1.0, 2.0];
         let b = [0.0, 2.0];
         let mut rows = Vec::new();
-        // Final cost 1; row minima are 0, 1, 1.
+        // Final cost 1; row minima are 0, 1, 1; three rows: none is tested.
         assert_eq!(
             squared_cost::<true>(&a, &b, 1, None, 1.0, &mut rows),
             Outcome::Finished(1.0)
         );
         assert_eq!(
             squared_cost::<true>(&a, &b, 1, None, 0.5, &mut rows),
-            Outcome::Abandoned { row_min: 1.0 }
+            Outcome::Finished(1.0)
         );
+    }
+
+    #[test]
+    fn abandons_on_every_eighth_row() {
+        // 20 rows of 0 against two columns of 10: every cell costs 100 and the minimum of row i
+        // is 100 (i + 1); the final cost is 2000. Rows 7 and 15 are tested (not 19, the last).
+        let a = [0.0; 20];
+        let b = [10.0, 10.0];
+        let mut rows = Vec::new();
+        let run =
+            |budget: f64, rows: &mut Vec<f64>| squared_cost::<true>(&a, &b, 1, None, budget, rows);
+        assert_eq!(run(750.0, &mut rows), Outcome::Abandoned { row_min: 800.0 });
+        assert_eq!(
+            run(850.0, &mut rows),
+            Outcome::Abandoned { row_min: 1600.0 }
+        );
+        assert_eq!(run(1999.0, &mut rows), Outcome::Finished(2000.0));
+        assert_eq!(run(f64::INFINITY, &mut rows), Outcome::Finished(2000.0));
     }
 }
