@@ -1,6 +1,8 @@
 //! Collision checks per second: the fast sphere checker (one configuration at
 //! a time, and L at a time in each SIMD kernel, and raked edges) against the
-//! exact parry3d checker, for the Fetch `arm` (torso held at 0.2 m) in a
+//! exact parry3d checker, and the planning validator's edge check
+//! ([`Confirmed`]: spheres at 0.01 rad, the exact checker on flagged points)
+//! against the exact checker's, for the Fetch `arm` (torso held at 0.2 m) in a
 //! table-top scene, self-collision included, with the embedded Fetch ACM.
 //!
 //! `cargo bench -p arcade-plan --bench collision`. Throughput is in
@@ -21,8 +23,10 @@ use arcade_core::scene::{Scene, SceneObject, SceneShape};
 use arcade_plan::StateValidator;
 use arcade_plan::collision::AllowedCollisionMatrix;
 use arcade_plan::collision::ExactChecker;
+use arcade_plan::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD;
 use arcade_plan::collision::fast::{FastChecker, FastOptions, Kernel};
 use arcade_plan::collision::spheres::{SphereModel, SphereOptions};
+use arcade_plan::world::Confirmed;
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -188,6 +192,26 @@ fn bench(c: &mut Criterion) {
             edges
                 .iter()
                 .filter(|(a, e)| fast.is_motion_valid(black_box(a), black_box(e)))
+                .count()
+        })
+    });
+    // The planning validator: every point at 0.01 rad (up to 31 points), the exact
+    // checker deciding the points the spheres flag.
+    if let Ok(confirmed) = Confirmed::new(&fast, &exact, DEFAULT_MOTION_RESOLUTION_RAD) {
+        g.bench_function("confirmed_edge_0.3rad_at_0.01", |b| {
+            b.iter(|| {
+                edges
+                    .iter()
+                    .filter(|(a, e)| confirmed.is_motion_valid(black_box(a), black_box(e)))
+                    .count()
+            })
+        });
+    }
+    g.bench_function("exact_edge_0.3rad_at_0.01", |b| {
+        b.iter(|| {
+            edges
+                .iter()
+                .filter(|(a, e)| exact.is_motion_valid(black_box(a), black_box(e)))
                 .count()
         })
     });

@@ -10,7 +10,11 @@
 //! joint goal of group `arm_with_torso`). Every problem is planned with our
 //! RRT-Connect (the fast sphere checker, confirmed by the exact one where it
 //! reports contact), shortcut, and the returned path re-validated independently
-//! by the exact checker at a fine joint-space resolution. Planning time is the
+//! by the exact checker (`ExactChecker::check_path`), by default at the
+//! planning validator's motion resolution: the confirmed validator checks
+//! every point of an edge at that resolution (the exact checker deciding the
+//! points the spheres flag), so a disagreement there would be a bug (a sphere
+//! model that is not conservative, or sampling that differs). Planning time is the
 //! wall-clock time of `Planner::plan` (start and goal checks, direct edge, RRT),
 //! shortcutting reported apart.
 //!
@@ -20,7 +24,15 @@
 //! - `--urdf FILE` / `--package-dir DIR` / `--srdf FILE`: another robot description
 //!   (e.g. the official Fetch) and its allowed-collision matrix.
 //! - `--time-limit-ms MS` (default 1000): per-plan limit; `--seed S` (default 0).
-//! - `--resolution RAD` (default 0.005): the exact re-validation's joint step.
+//! - `--planning-resolution RAD` (default 0.01, the exact checker's motion
+//!   resolution): the joint step of the confirmed (and exact) validator's motion checks.
+//! - `--resolution RAD` (default: the planning validator's motion resolution, i.e.
+//!   `--planning-resolution`, or the fast checker's edge resolution with `--validator fast`):
+//!   the exact re-validation's joint step.
+//! - `--validator confirmed|fast|exact` (default confirmed): what the planner checks with;
+//!   `--fast-resolution RAD`: the fast checker's own edge resolution (used by `--validator fast`);
+//!   `--kernel scalar|portable|avx2|avx512`: the fast checker's kernel for motions and batches
+//!   (default: the widest this CPU runs; answers are the same for every kernel).
 //! - `--tabletop N` (default 100; 0 skips): table-top problems from the embedded task scenes.
 //! - `--rates` / `--no-rates`: collision checks per second (on by default).
 //! - `--json FILE`: every problem (start, goal, held joints, scene) and result, for
@@ -40,7 +52,8 @@ use arcade_core::robot::Geometry;
 use arcade_core::scene::{Scene, TriangleMesh};
 use arcade_core::{KinematicChain, LoadOptions, Robot, Transform};
 use arcade_plan::StateValidator;
-use arcade_plan::collision::fast::{FastChecker, FastOptions};
+use arcade_plan::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD;
+use arcade_plan::collision::fast::{FastChecker, FastOptions, Kernel};
 use arcade_plan::collision::spheres::{SphereModel, SphereOptions};
 use arcade_plan::collision::{AcmOptions, AllowedCollisionMatrix, ExactChecker};
 use arcade_plan::planner::{Bounds, PlanError, Planner, PlannerOptions, ShortcutOptions};
@@ -62,12 +75,31 @@ struct Args {
     srdf: Option<PathBuf>,
     time_limit: Duration,
     seed: u64,
-    resolution: f64,
+    resolution: Option<f64>,
+    planning_resolution: f64,
     tabletop: usize,
     rates: bool,
     json: Option<PathBuf>,
     validator: String,
     fast_resolution: Option<f64>,
+    kernel: Option<Kernel>,
+}
+
+/// How the checkers of every world are built.
+struct Checkers {
+    fast_resolution: Option<f64>,
+    planning_resolution: f64,
+    kernel: Option<Kernel>,
+}
+
+impl Args {
+    fn checkers(&self) -> Checkers {
+        Checkers {
+            fast_resolution: self.fast_resolution,
+            planning_resolution: self.planning_resolution,
+            kernel: self.kernel,
+        }
+    }
 }
 
 fn parse_args() -> Result<Args, BoxError> {
@@ -80,12 +112,14 @@ fn parse_args() -> Result<Args, BoxError> {
         srdf: None,
         time_limit: Duration::from_millis(1000),
         seed: 0,
-        resolution: 0.005,
+        resolution: None,
+        planning_resolution: DEFAULT_MOTION_RESOLUTION_RAD,
         tabletop: 100,
         rates: true,
         json: None,
         validator: "confirmed".into(),
         fast_resolution: None,
+        kernel: None,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -101,7 +135,8 @@ fn parse_args() -> Result<Args, BoxError> {
                 a.time_limit = Duration::from_secs_f64(value()?.parse::<f64>()? / 1e3)
             }
             "--seed" => a.seed = value()?.parse()?,
-            "--resolution" => a.resolution = value()?.parse()?,
+            "--resolution" => a.resolution = Some(positive(&flag, value()?.parse()?)?),
+            "--planning-resolution" => a.planning_resolution = positive(&flag, value()?.parse()?)?,
             "--tabletop" => a.tabletop = value()?.parse()?,
             "--rates" => a.rates = true,
             "--no-rates" => a.rates = false,
@@ -112,12 +147,35 @@ fn parse_args() -> Result<Args, BoxError> {
                     return Err("--validator is confirmed, fast or exact".into());
                 }
             }
-            "--fast-resolution" => a.fast_resolution = Some(value()?.parse()?),
+            "--kernel" => {
+                let k = match value()?.as_str() {
+                    "scalar" => Kernel::Scalar,
+                    "portable" => Kernel::Portable,
+                    "avx2" => Kernel::Avx2,
+                    "avx512" => Kernel::Avx512,
+                    other => {
+                        return Err(format!(
+                            "--kernel is scalar, portable, avx2 or avx512, not '{other}'"
+                        )
+                        .into());
+                    }
+                };
+                if !k.is_available() {
+                    return Err(format!("--kernel {k:?} is not available on this CPU").into());
+                }
+                a.kernel = Some(k);
+            }
+            "--fast-resolution" => a.fast_resolution = Some(positive(&flag, value()?.parse()?)?),
             "-h" | "--help" => {
                 println!(
                     "mbm_bench [--mbm-dir DIR] [--sets a,b] [--limit N] [--urdf FILE] [--package-dir DIR] \
-                     [--srdf FILE] [--time-limit-ms MS] [--seed S] [--resolution RAD] [--tabletop N] \
-                     [--no-rates] [--json FILE]"
+                     [--srdf FILE] [--time-limit-ms MS] [--seed S] [--planning-resolution RAD] \
+                     [--resolution RAD] [--validator confirmed|fast|exact] [--fast-resolution RAD] \
+                     [--kernel scalar|portable|avx2|avx512] \
+                     [--tabletop N] [--no-rates] [--json FILE]\n\
+                     --planning-resolution: motion-check joint step of the confirmed/exact validator \
+                     (default {DEFAULT_MOTION_RESOLUTION_RAD} rad); --resolution: joint step of the \
+                     exact re-validation of every returned path (default: the planning validator's)"
                 );
                 std::process::exit(0);
             }
@@ -125,6 +183,22 @@ fn parse_args() -> Result<Args, BoxError> {
         }
     }
     Ok(a)
+}
+
+fn positive(flag: &str, v: f64) -> Result<f64, BoxError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("{flag} must be positive, not {v}").into())
+    }
+}
+
+/// The joint step of the exact re-validation: `--resolution`, else the
+/// planning validator's motion resolution.
+fn recheck_resolution(args: &Args, validator: &dyn StateValidator) -> f64 {
+    args.resolution
+        .or_else(|| validator.motion_resolution())
+        .unwrap_or(args.planning_resolution)
 }
 
 // --- MotionPlanRequest YAML (the fields the benchmark needs) ---
@@ -302,7 +376,7 @@ fn load_mbm(robot: &Robot, args: &Args, dir: &Path) -> Result<Vec<Problem>, BoxE
 fn tabletop_problems(
     robot: &Robot,
     acm: &Option<AllowedCollisionMatrix>,
-    fast_resolution: Option<f64>,
+    cfg: &Checkers,
     count: usize,
     seed: u64,
 ) -> Result<Vec<Problem>, BoxError> {
@@ -318,7 +392,7 @@ fn tabletop_problems(
     for (k, name) in scenes.iter().enumerate() {
         let per = count / scenes.len() + usize::from(k < count % scenes.len());
         let scene = Scene::embedded(name)?;
-        let world = make_world(robot, &chain, &scene, acm, fast_resolution)?;
+        let world = make_world(robot, &chain, &scene, acm, cfg)?;
         let table = scene
             .object("table")
             .ok_or("embedded scene without a table")?;
@@ -372,14 +446,37 @@ fn tabletop_problems(
 /// The planning world, as [`World::new`] builds it, except that robots with
 /// mesh collision geometry get their sphere model from the meshes
 /// (`World::new` uses `SphereModel::from_robot`, which refuses meshes), and
-/// the fast checker's edge resolution is `fast_resolution` when given.
+/// the fast checker's edge resolution is `fast_resolution` when given; the
+/// exact checker's motion resolution (and so the planning validator's) is
+/// `planning_resolution`.
 fn make_world(
     robot: &Robot,
     chain: &KinematicChain,
     scene: &Scene,
     acm: &Option<AllowedCollisionMatrix>,
-    fast_resolution: Option<f64>,
+    cfg: &Checkers,
 ) -> Result<World, BoxError> {
+    let mut world = make_world_at_default(robot, chain, scene, acm, cfg)?;
+    world.exact = world
+        .exact
+        .with_motion_resolution(cfg.planning_resolution)?;
+    Ok(world)
+}
+
+fn make_world_at_default(
+    robot: &Robot,
+    chain: &KinematicChain,
+    scene: &Scene,
+    acm: &Option<AllowedCollisionMatrix>,
+    cfg: &Checkers,
+) -> Result<World, BoxError> {
+    let options = FastOptions {
+        resolution_rad: cfg
+            .fast_resolution
+            .unwrap_or(FastOptions::default().resolution_rad),
+        kernel: cfg.kernel,
+        ..FastOptions::default()
+    };
     let acm = match acm {
         Some(a) => a.clone(),
         None if arcade_core::fetch::is_fetch_like(robot) => AllowedCollisionMatrix::fetch()?,
@@ -390,8 +487,14 @@ fn make_world(
             .iter()
             .any(|c| matches!(c.geometry, Geometry::Mesh { .. }))
     });
-    if !has_meshes && fast_resolution.is_none() {
-        return Ok(World::new(robot, chain, scene, Some(acm))?);
+    if !has_meshes {
+        return Ok(World::with_fast_options(
+            robot,
+            chain,
+            scene,
+            Some(acm),
+            &options,
+        )?);
     }
     let mut planning_scene = scene.clone();
     planning_scene.objects.retain(|o| !o.task_object);
@@ -416,10 +519,6 @@ fn make_world(
             .iter()
             .map(|[a, b]| (a.clone(), b.clone())),
     );
-    let options = FastOptions {
-        resolution_rad: fast_resolution.unwrap_or(FastOptions::default().resolution_rad),
-        ..FastOptions::default()
-    };
     let fast = FastChecker::new(robot, chain, &model, &planning_scene, &allowed, &options)?;
     Ok(World {
         exact,
@@ -439,7 +538,7 @@ fn plan_one(
     let held: HashMap<String, f64> = p.held.clone().into_iter().collect();
     let chain: KinematicChain =
         arcade_core::group::load_group(robot, &p.group, Some(&p.tip), &held)?;
-    let world = make_world(robot, &chain, &p.scene, acm, args.fast_resolution)?;
+    let world = make_world(robot, &chain, &p.scene, acm, &args.checkers())?;
     let confirmed = world.planning_validator();
     let validator: &dyn StateValidator = match args.validator.as_str() {
         "fast" => &world.fast,
@@ -501,7 +600,9 @@ fn plan_one(
     let shortcut_s = t1.elapsed().as_secs_f64();
     // Independent exact re-validation of the returned path.
     let path: Vec<Vec<f64>> = sol.path.waypoints().map(<[f64]>::to_vec).collect();
-    let check = world.exact.check_path(&path, args.resolution);
+    let check = world
+        .exact
+        .check_path(&path, recheck_resolution(args, validator));
     let ends_ok = path.first() == Some(&p.start) && path.last() == Some(&p.goal);
     let valid = check.is_ok() && ends_ok;
     let fault = match check {
@@ -805,8 +906,15 @@ fn run() -> Result<(), BoxError> {
         Some(f) => Some(AllowedCollisionMatrix::from_srdf_file(f)?),
         None => None,
     };
+    let recheck = args.resolution.unwrap_or(match args.validator.as_str() {
+        "fast" => args
+            .fast_resolution
+            .unwrap_or(FastOptions::default().resolution_rad),
+        _ => args.planning_resolution,
+    });
     println!(
-        "robot: {} ({}), ACM: {}, planner time limit {:?}, exact re-validation every {} rad",
+        "robot: {} ({}), ACM: {}, planner time limit {:?}, validator {} (motions every {} rad), \
+         exact re-validation every {} rad",
         robot.name,
         robot.origin,
         args.srdf
@@ -815,7 +923,14 @@ fn run() -> Result<(), BoxError> {
                 .display()
                 .to_string()),
         args.time_limit,
-        args.resolution
+        args.validator,
+        if args.validator == "fast" {
+            args.fast_resolution
+                .unwrap_or(FastOptions::default().resolution_rad)
+        } else {
+            args.planning_resolution
+        },
+        recheck
     );
     let mut report = serde_json::Map::new();
     report.insert(
@@ -825,7 +940,9 @@ fn run() -> Result<(), BoxError> {
             "package_dirs": args.package_dirs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
             "srdf": args.srdf.as_ref().map(|p| p.display().to_string()),
             "time_limit_s": args.time_limit.as_secs_f64(),
-            "resolution": args.resolution,
+            "resolution": recheck,
+            "planning_resolution": args.planning_resolution,
+            "validator": args.validator,
             "seed": args.seed,
         }),
     );
@@ -837,7 +954,7 @@ fn run() -> Result<(), BoxError> {
     if args.tabletop > 0 {
         sections.push((
             "tabletop",
-            tabletop_problems(&robot, &acm, args.fast_resolution, args.tabletop, args.seed)?,
+            tabletop_problems(&robot, &acm, &args.checkers(), args.tabletop, args.seed)?,
         ));
     }
     for (key, problems) in &sections {
@@ -870,7 +987,7 @@ fn run() -> Result<(), BoxError> {
         )]);
         let chain = arcade_core::group::load_group(&robot, "arm", Some("gripper_link"), &held)?;
         let scene = Scene::embedded("pick_and_place")?;
-        let world = make_world(&robot, &chain, &scene, &acm, args.fast_resolution)?;
+        let world = make_world(&robot, &chain, &scene, &acm, &args.checkers())?;
         let mut rows = match rates("pick_and_place, arm", &world, &chain, 1) {
             Value::Array(r) => r,
             _ => Vec::new(),
@@ -880,7 +997,7 @@ fn run() -> Result<(), BoxError> {
         {
             let held: HashMap<String, f64> = p.held.clone().into_iter().collect();
             let chain = arcade_core::group::load_group(&robot, &p.group, Some(&p.tip), &held)?;
-            let world = make_world(&robot, &chain, &p.scene, &acm, args.fast_resolution)?;
+            let world = make_world(&robot, &chain, &p.scene, &acm, &args.checkers())?;
             let label = format!("{}/{}, {}", p.set, p.id, p.group);
             if let Value::Array(r) = rates(&label, &world, &chain, 2) {
                 rows.extend(r);

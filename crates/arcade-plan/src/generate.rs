@@ -20,10 +20,19 @@
 //!    solution in collision is retried with new noise. The first waypoint is the demo's
 //!    own start configuration: every candidate starts where the task starts.
 //! 3. **Planning** between consecutive configurations with RRT-Connect on the
-//!    fast checker, then shortcutting within the segment (waypoints stay
-//!    vertices of the path, so the candidate passes every waypoint exactly).
-//! 4. **Exact re-validation**: every edge of the joined path is checked with
-//!    the exact checker; a failure discards the candidate.
+//!    planning validator (in the pipeline [`crate::world::Confirmed`]: the fast
+//!    sphere checker, with the exact checker deciding the points it flags,
+//!    every motion at 0.01 rad), then shortcutting within the segment
+//!    (waypoints stay vertices of the path, so the candidate passes every
+//!    waypoint exactly).
+//! 4. **Exact re-validation**: the joined path is checked independently with
+//!    [`ExactChecker::check_path`] at the planning validator's motion
+//!    resolution (or the exact checker's, if that is finer; see
+//!    [`Generator::revalidation_resolution_rad`]), every point again with the
+//!    exact geometry; a failure discards the candidate. With
+//!    [`crate::world::Confirmed`] it tests the very points planning accepted,
+//!    so it cannot reject a path planning accepted unless the sphere model
+//!    were not conservative ([`FailureReason::ExactCheck`] counts such cases).
 //! 5. **Timing**: straight segments with parabolic blends through the
 //!    corners ([`parameterize_blended`]), within the joints' velocity and
 //!    acceleration limits (scaled by [`GenerateOptions::velocity_scale`]),
@@ -57,6 +66,7 @@ use rand_distr::{Distribution, Normal};
 use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::collision::ExactChecker;
 use crate::error::{Error, Result};
 use crate::planner::{
     BlendOptions, Bounds, JointPath, PlanError, Planner, PlannerOptions, ShortcutOptions,
@@ -154,7 +164,9 @@ pub enum FailureReason {
         /// The planner's message.
         detail: String,
     },
-    /// The exact checker rejected an edge the fast checker accepted.
+    /// The exact re-check rejected an edge the planning validator accepted
+    /// (with [`crate::world::Confirmed`] only a sphere model that is not
+    /// conservative could cause it).
     ExactCheck {
         /// Edge index in the joined path.
         edge: usize,
@@ -209,7 +221,8 @@ pub struct Generator<'a> {
     demo: &'a Demonstration,
     key_poses: Vec<usize>,
     fast: &'a dyn StateValidator,
-    exact: &'a dyn StateValidator,
+    exact: &'a ExactChecker,
+    revalidation_resolution_rad: f64,
     bounds: Bounds,
     limits: TimingLimits,
     rate_hz: f64,
@@ -256,8 +269,10 @@ fn unwrap_near(chain: &KinematicChain, q: &mut [f64], reference: &[f64]) {
 }
 
 impl<'a> Generator<'a> {
-    /// A generator for `demo` on `chain`, planning with `fast` and
-    /// re-validating with `exact` (both for the same robot, group and scene).
+    /// A generator for `demo` on `chain`, planning with `fast` (any
+    /// validator; in the pipeline [`crate::world::Confirmed`]) and
+    /// re-validating with `exact` (both for the same robot, group and scene)
+    /// at [`revalidation_resolution_rad`](Self::revalidation_resolution_rad).
     ///
     /// Errors: a demo of another group, fewer than two steps, a start in
     /// collision, options out of range.
@@ -265,7 +280,7 @@ impl<'a> Generator<'a> {
         chain: &'a KinematicChain,
         demo: &'a Demonstration,
         fast: &'a dyn StateValidator,
-        exact: &'a dyn StateValidator,
+        exact: &'a ExactChecker,
         options: GenerateOptions,
     ) -> Result<Self> {
         demo.validate()?;
@@ -353,18 +368,35 @@ impl<'a> Generator<'a> {
         let mut sorted = dt.clone();
         sorted.sort_by(f64::total_cmp);
         let median_dt = sorted[sorted.len() / 2];
+        let revalidation_resolution_rad = fast
+            .motion_resolution()
+            .filter(|r| r.is_finite() && *r > 0.0)
+            .map_or(exact.motion_resolution_rad(), |r| {
+                r.min(exact.motion_resolution_rad())
+            });
         Ok(Self {
             chain,
             demo,
             key_poses,
             fast,
             exact,
+            revalidation_resolution_rad,
             bounds,
             limits,
             rate_hz: 1.0 / median_dt,
             options,
             times: PhaseTimes::default(),
         })
+    }
+
+    /// The joint-space resolution of the exact re-validation of every path
+    /// (rad): the planning validator's motion resolution
+    /// ([`StateValidator::motion_resolution`]), or the exact checker's
+    /// ([`ExactChecker::motion_resolution_rad`]) when that is finer or the
+    /// validator states none. With [`crate::world::Confirmed`] from
+    /// [`crate::world::World::planning_validator`] both are 0.01 rad.
+    pub fn revalidation_resolution_rad(&self) -> f64 {
+        self.revalidation_resolution_rad
     }
 
     /// The key poses candidates keep (demo steps).
@@ -515,13 +547,14 @@ impl<'a> Generator<'a> {
             detail: e.to_string(),
         })?;
         add_elapsed(&self.times.plan, t_plan);
-        // 4. Exact re-validation of every edge.
+        // 4. Exact re-validation of the whole path, at the planning resolution.
         let t_exact = Instant::now();
-        let verts: Vec<&[f64]> = path.waypoints().collect();
-        for (e, w) in verts.windows(2).enumerate() {
-            if !self.exact.is_motion_valid(w[0], w[1]) {
-                return Err(FailureReason::ExactCheck { edge: e });
-            }
+        let verts: Vec<Vec<f64>> = path.waypoints().map(<[f64]>::to_vec).collect();
+        if let Err(e) = self
+            .exact
+            .check_path(&verts, self.revalidation_resolution_rad)
+        {
+            return Err(FailureReason::ExactCheck { edge: e.segment });
         }
         add_elapsed(&self.times.exact, t_exact);
         // 5. Timing, with rests where the gripper switches.

@@ -15,6 +15,17 @@ pub trait StateValidator: Sync {
 
     /// Whether the straight joint-space segment from `a` to `b` is
     /// collision-free, checked at the implementation's stated resolution
-    /// (both end points included).
+    /// (both end points included). The collision checkers of this crate test
+    /// the same configurations for `a -> b` and `b -> a`
+    /// ([`crate::collision::EdgePoints`]), so the answer does not depend on
+    /// the direction.
     fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool;
+
+    /// The joint-space resolution of [`is_motion_valid`](Self::is_motion_valid)
+    /// (the largest joint step between checked configurations; rad, or m for
+    /// prismatic joints), or `None` when the implementation does not sample
+    /// motions at a fixed step (e.g. an analytic check). Default `None`.
+    fn motion_resolution(&self) -> Option<f64> {
+        None
+    }
 }

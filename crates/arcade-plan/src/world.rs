@@ -34,6 +34,18 @@ impl World {
         scene: &Scene,
         acm: Option<AllowedCollisionMatrix>,
     ) -> Result<Self> {
+        Self::with_fast_options(robot, chain, scene, acm, &FastOptions::default())
+    }
+
+    /// [`World::new`] with the fast checker's options (its kernel, its own
+    /// edge resolution, its padding).
+    pub fn with_fast_options(
+        robot: &Robot,
+        chain: &KinematicChain,
+        scene: &Scene,
+        acm: Option<AllowedCollisionMatrix>,
+        fast_options: &FastOptions,
+    ) -> Result<Self> {
         let mut planning_scene = scene.clone();
         planning_scene.objects.retain(|o| !o.task_object);
         let acm = match acm {
@@ -60,7 +72,7 @@ impl World {
             &model,
             &planning_scene,
             &allowed,
-            &FastOptions::default(),
+            fast_options,
         )
         .map_err(|e| CollisionError::Invalid(e.to_string()))?;
         Ok(Self {
@@ -72,10 +84,16 @@ impl World {
 
     /// The validator the generator plans with: the fast checker first; where
     /// it reports a collision, the exact checker decides (see [`Confirmed`]).
+    /// Motions are checked at the exact checker's motion resolution
+    /// ([`ExactChecker::motion_resolution_rad`], by default
+    /// [`DEFAULT_MOTION_RESOLUTION_RAD`](crate::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD),
+    /// 0.01 rad), the resolution the generator
+    /// re-validates paths at.
     pub fn planning_validator(&self) -> Confirmed<'_> {
         Confirmed {
             fast: &self.fast,
             exact: &self.exact,
+            resolution_rad: self.exact.motion_resolution_rad(),
         }
     }
 
@@ -96,22 +114,85 @@ impl World {
     }
 }
 
-/// A fast conservative checker whose "collision" answers are confirmed by the
-/// exact one.
+/// The planning validator: the fast sphere checker, with the exact checker
+/// deciding every configuration the spheres flag.
 ///
 /// The sphere model covers every link with some margin, so near a surface
 /// (the gripper a few centimetres above the table, which is where table-top
-/// tasks happen) it reports contacts the exact geometry does not have. A
-/// configuration or motion is valid when the fast checker accepts it, or,
-/// failing that, when the exact checker does. Answers are the exact
-/// checker's wherever the fast one is unsure, and as fast as the fast one in
-/// free space.
+/// tasks happen, or Fetch's tucked arm) it reports contacts the exact
+/// geometry does not have.
+///
+/// - **Configurations** ([`StateValidator::is_valid`]): inside the joint
+///   limits, and free for the fast checker or, failing that, for the exact
+///   one.
+/// - **Motions** ([`StateValidator::is_motion_valid`]): the segment's
+///   [`EdgePoints`](crate::collision::EdgePoints) at **one** stated resolution,
+///   [`resolution_rad`](Self::resolution_rad) (by default the exact checker's
+///   motion resolution, [`DEFAULT_MOTION_RESOLUTION_RAD`](crate::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD) = 0.01 rad), both
+///   ends included, are tested by the fast checker (raked, SIMD lanes; see
+///   [`FastChecker::is_motion_valid_confirmed`]), and only the points it
+///   flags are checked exactly. The fast checker's own, coarser edge
+///   resolution (0.05 rad) is not used here.
+///
+/// Because the sphere model is conservative (a point it passes is free of
+/// the exact geometry too), an edge is accepted exactly when every one of
+/// its points at the resolution is exact-valid: the answer is that of
+/// [`ExactChecker::check_path`] at the same resolution, point for point, so
+/// the final exact re-check of a planned path at that resolution cannot
+/// disagree with planning. The ends must also lie within the joint limits
+/// (the points between them then do too). Answers do not depend on the
+/// direction of the segment.
 #[derive(Clone, Copy)]
 pub struct Confirmed<'a> {
-    /// The fast, conservative checker.
-    pub fast: &'a dyn StateValidator,
+    fast: &'a FastChecker,
+    exact: &'a ExactChecker,
+    resolution_rad: f64,
+}
+
+impl<'a> Confirmed<'a> {
+    /// The validator of `fast` confirmed by `exact` (the same robot, group
+    /// and scene), checking motions at `resolution_rad`.
+    pub fn new(
+        fast: &'a FastChecker,
+        exact: &'a ExactChecker,
+        resolution_rad: f64,
+    ) -> Result<Self> {
+        if !(resolution_rad.is_finite() && resolution_rad > 0.0) {
+            return Err(CollisionError::Invalid(format!(
+                "motion resolution {resolution_rad} must be positive"
+            ))
+            .into());
+        }
+        if fast.dof() != exact.dof() {
+            return Err(CollisionError::Invalid(format!(
+                "the fast checker has {} joints, the exact one {}",
+                fast.dof(),
+                exact.dof()
+            ))
+            .into());
+        }
+        Ok(Self {
+            fast,
+            exact,
+            resolution_rad,
+        })
+    }
+
+    /// The joint-space resolution of motion checks (rad, or m for prismatic
+    /// joints).
+    pub fn resolution_rad(&self) -> f64 {
+        self.resolution_rad
+    }
+
+    /// The fast checker.
+    pub fn fast(&self) -> &'a FastChecker {
+        self.fast
+    }
+
     /// The exact checker.
-    pub exact: &'a dyn StateValidator,
+    pub fn exact(&self) -> &'a ExactChecker {
+        self.exact
+    }
 }
 
 impl StateValidator for Confirmed<'_> {
@@ -120,10 +201,19 @@ impl StateValidator for Confirmed<'_> {
     }
 
     fn is_valid(&self, q: &[f64]) -> bool {
-        self.fast.is_valid(q) || self.exact.is_valid(q)
+        self.exact.within_limits(q) && (self.fast.is_valid(q) || self.exact.is_valid(q))
     }
 
     fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
-        self.fast.is_motion_valid(a, b) || self.exact.is_motion_valid(a, b)
+        let exact = self.exact;
+        exact.within_limits(a)
+            && exact.within_limits(b)
+            && self
+                .fast
+                .is_motion_valid_confirmed(a, b, self.resolution_rad, &mut |q| exact.is_valid(q))
+    }
+
+    fn motion_resolution(&self) -> Option<f64> {
+        Some(self.resolution_rad)
     }
 }

@@ -22,7 +22,15 @@
 //!   link and a scene object by name) plus the scene's `allowed_collisions`.
 //! - A pair collides when parry's intersection test says the shapes
 //!   intersect (touching counts); one bounding sphere per link and per object
-//!   is tested first.
+//!   is tested first, then, per pair of shapes, their bounding spheres and
+//!   each one's sphere against the other where that is a box (closed form;
+//!   every cull with 1 um of slack so that round-off never skips a pair
+//!   parry would find touching, as a test at bisected contacts checks). These culls only skip parry's test where it would say
+//!   "apart": answers are parry's. They matter in `scale`, where the exact
+//!   re-check of every path dominates (a table's bounding sphere reaches most
+//!   links; its box does not).
+//! - Motions are checked at [`EdgePoints`], the same configurations in both
+//!   directions of a segment (see [`super`], "Edge sampling").
 //!
 //! Kinematics stays in nalgebra f64 ([`arcade_core::Transform`]); poses are
 //! converted to parry's glam types in one place ([`to_pose`]).
@@ -37,8 +45,8 @@ use parry3d_f64::math::{Mat3, Pose, Rotation, Vector};
 use parry3d_f64::query::{contact, intersection_test};
 use parry3d_f64::shape::SharedShape;
 
-use super::CollisionError;
 use super::acm::AllowedCollisionMatrix;
+use super::{CollisionError, EdgePoints, MAX_EDGE_STEPS};
 use crate::validity::StateValidator;
 
 /// Converts a transform of the kinematics (nalgebra) to a parry pose.
@@ -69,25 +77,44 @@ pub(crate) struct Body {
     pub link: usize,
     /// `body_from_shape` and the shape.
     parts: Vec<(Pose, SharedShape)>,
+    /// Bounding sphere of each part, in the body frame.
+    part_spheres: Vec<BoundingSphere>,
     /// Bounding sphere in the body frame.
     sphere: BoundingSphere,
 }
 
 impl Body {
     fn new(name: String, link: usize, parts: Vec<(Pose, SharedShape)>) -> Option<Self> {
-        let mut iter = parts.iter();
-        let (p0, s0) = iter.next()?;
-        let mut sphere = s0.compute_bounding_sphere(p0);
-        for (p, s) in iter {
-            sphere = sphere.merged(&s.compute_bounding_sphere(p));
+        let part_spheres: Vec<BoundingSphere> = parts
+            .iter()
+            .map(|(p, s)| s.compute_bounding_sphere(p))
+            .collect();
+        let mut iter = part_spheres.iter();
+        let mut sphere = *iter.next()?;
+        for b in iter {
+            sphere = sphere.merged(b);
         }
         Some(Self {
             name,
             link,
             parts,
+            part_spheres,
             sphere,
         })
     }
+}
+
+/// Slack (m) of the bounding-volume tests that skip a part pair before
+/// parry's test: a pair is skipped only when its bounds are at least this
+/// far apart, so round-off never skips a pair parry finds touching.
+const CULL_SLACK_M: f64 = 1e-6;
+
+/// Whether the ball (`centre`, `radius`) reaches the cuboid of half sides
+/// `half` at `pose` (closed-form; false only when they are apart).
+fn ball_reaches_cuboid(centre: Vector, radius: f64, pose: &Pose, half: Vector) -> bool {
+    let local = pose.inverse_transform_point(centre);
+    let d = (local.abs() - half).max(Vector::ZERO);
+    d.length_squared() <= radius * radius
 }
 
 fn positive(v: f64) -> bool {
@@ -285,14 +312,33 @@ fn parts_touch(a: &Body, pose_a: &Pose, b: &Body, pose_b: &Pose) -> bool {
         pose_a.transform_point(a.sphere.center),
         pose_b.transform_point(b.sphere.center),
     );
-    let r = a.sphere.radius + b.sphere.radius;
+    let r = a.sphere.radius + b.sphere.radius + CULL_SLACK_M;
     if ca.distance_squared(cb) > r * r {
         return false;
     }
-    for (pa, sa) in &a.parts {
+    for ((pa, sa), ba) in a.parts.iter().zip(&a.part_spheres) {
         let wa = *pose_a * *pa;
-        for (pb, sb) in &b.parts {
+        let ca = pose_a.transform_point(ba.center);
+        for ((pb, sb), bb) in b.parts.iter().zip(&b.part_spheres) {
+            // Cheap conservative culls first: the parts' bounding spheres,
+            // then each one's sphere against the other where it is a box
+            // (a table's bounding sphere is large; its box is not).
+            let cb = pose_b.transform_point(bb.center);
+            let r = ba.radius + bb.radius + CULL_SLACK_M;
+            if ca.distance_squared(cb) > r * r {
+                continue;
+            }
             let wb = *pose_b * *pb;
+            if let Some(c) = sb.as_cuboid()
+                && !ball_reaches_cuboid(ca, ba.radius + CULL_SLACK_M, &wb, c.half_extents)
+            {
+                continue;
+            }
+            if let Some(c) = sa.as_cuboid()
+                && !ball_reaches_cuboid(cb, bb.radius + CULL_SLACK_M, &wa, c.half_extents)
+            {
+                continue;
+            }
             // Unsupported shape pairs count as contact (conservative); the
             // shapes built here are all supported.
             match intersection_test(&wa, sa.as_ref(), &wb, sb.as_ref()) {
@@ -738,8 +784,9 @@ impl ExactChecker {
     /// `resolution_rad`: each segment from `a` to `b` is cut into
     /// `n = ceil(max_k |b_k - a_k| / resolution_rad)` equal steps (so no joint
     /// moves more than the resolution between two checked configurations; the
-    /// same number is metres for prismatic joints), and every configuration
-    /// `a + (b - a) * i / n`, `i = 0..=n`, is checked, both ends included.
+    /// same number is metres for prismatic joints), and every one of its
+    /// [`EdgePoints`] is checked, both ends included: the same configurations
+    /// whichever way the segment is run (see [`super`], "Edge sampling").
     /// Joints are interpolated linearly (continuous joints are not wrapped).
     pub fn check_path(&self, path: &[Vec<f64>], resolution_rad: f64) -> Result<(), PathCollision> {
         let malformed = |segment: usize, reason: String| PathCollision {
@@ -777,7 +824,9 @@ impl ExactChecker {
         Ok(())
     }
 
-    /// Checks the segment `a -> b`; `a` itself only when `include_start`.
+    /// Checks the [`EdgePoints`] of the segment `a -> b`; `a` itself only
+    /// when `include_start`. The end `b` first, then the interior from `a`
+    /// on (the first fault found is the one nearest `a`).
     fn check_segment(
         &self,
         a: &[f64],
@@ -791,33 +840,38 @@ impl ExactChecker {
         if include_start && let Some(fault) = self.fault(a) {
             return Err((0.0, a.to_vec(), fault));
         }
-        let span = a
-            .iter()
-            .zip(b)
-            .map(|(x, y)| (y - x).abs())
-            .fold(0.0, f64::max);
-        let n = (span / resolution).ceil().max(1.0);
-        if !(n < 1e9) {
+        let Some(edge) = EdgePoints::new(a, b, resolution) else {
             return Err((
                 0.0,
                 a.to_vec(),
                 PathFault::Malformed {
-                    reason: format!("a segment of {span} needs too many steps at {resolution}"),
+                    reason: format!(
+                        "the segment needs more than {MAX_EDGE_STEPS} steps of {resolution} \
+                         (or its ends differ in length)"
+                    ),
                 },
             ));
-        }
-        let n = n as usize;
+        };
         let mut q = vec![0.0; a.len()];
-        for i in 1..n {
-            let t = i as f64 / n as f64;
-            for ((o, x), y) in q.iter_mut().zip(a).zip(b) {
-                *o = x + (y - x) * t;
-            }
+        for i in 1..edge.steps() {
+            edge.point(i, &mut q);
             if let Some(fault) = self.fault(&q) {
-                return Err((t, q, fault));
+                return Err((edge.fraction(i), q, fault));
             }
         }
         Ok(())
+    }
+
+    /// Whether `q` has one finite value per joint of the group, each within
+    /// its joint's limits (collisions are not checked).
+    pub fn within_limits(&self, q: &[f64]) -> bool {
+        q.len() == self.chain.dof()
+            && self
+                .chain
+                .joints()
+                .iter()
+                .zip(q)
+                .all(|(j, &v)| v.is_finite() && j.limits.contains(v))
     }
 }
 
@@ -835,5 +889,100 @@ impl StateValidator for ExactChecker {
             && self
                 .check_segment(a, b, self.motion_resolution_rad, true)
                 .is_ok()
+    }
+
+    fn motion_resolution(&self) -> Option<f64> {
+        Some(self.motion_resolution_rad)
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::expect_used)]
+mod tests {
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    use super::*;
+
+    /// Parry's test on every pair of parts, without the culls.
+    fn touch_uncull(a: &Body, pose_a: &Pose, b: &Body, pose_b: &Pose) -> bool {
+        a.parts.iter().any(|(pa, sa)| {
+            b.parts.iter().any(|(pb, sb)| {
+                intersection_test(&(*pose_a * *pa), sa.as_ref(), &(*pose_b * *pb), sb.as_ref())
+                    .map_or(true, |h| h.intersecting)
+            })
+        })
+    }
+
+    fn random_pose(rng: &mut ChaCha8Rng, spread: f64) -> Pose {
+        let mut v = || rng.random_range(-spread..spread);
+        let t = Vector::new(v(), v(), v());
+        let r = Vector::new(v(), v(), v()) * (3.0 / spread.max(1e-9));
+        Pose::from_parts(t, Rotation::from_scaled_axis(r))
+    }
+
+    fn random_body(rng: &mut ChaCha8Rng) -> Body {
+        let parts = (0..rng.random_range(1..4))
+            .map(|_| {
+                let kind = rng.random_range(0..3);
+                let mut s = || rng.random_range(0.01..0.3);
+                let shape = match kind {
+                    0 => SharedShape::cuboid(s(), s(), s()),
+                    1 => SharedShape::cylinder(s(), s()),
+                    _ => SharedShape::ball(s()),
+                };
+                (random_pose(rng, 0.2), shape)
+            })
+            .collect();
+        Body::new("b".into(), 0, parts).unwrap()
+    }
+
+    /// The bounding-volume culls of `parts_touch` only ever skip pairs parry
+    /// finds apart: random bodies of boxes, cylinders and balls, at random
+    /// poses and at poses bisected to parry's contact boundary.
+    #[test]
+    fn culls_never_change_an_answer() {
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let (mut touching, mut apart, mut boundary) = (0, 0, 0);
+        for _ in 0..20_000 {
+            let (a, b) = (random_body(&mut rng), random_body(&mut rng));
+            let pose_a = random_pose(&mut rng, 0.5);
+            let pose_b = random_pose(&mut rng, 0.5);
+            let hit = touch_uncull(&a, &pose_a, &b, &pose_b);
+            assert_eq!(parts_touch(&a, &pose_a, &b, &pose_b), hit);
+            if hit {
+                touching += 1;
+            } else {
+                apart += 1;
+            }
+            // Slide b away along a random direction until it is apart, then
+            // bisect to the boundary and compare on both sides of it.
+            let d = random_pose(&mut rng, 1.0).translation.normalize_or_zero();
+            let at = |s: f64| Pose::from_parts(pose_b.translation + d * s, pose_b.rotation);
+            if !hit || touch_uncull(&a, &pose_a, &b, &at(3.0)) {
+                continue;
+            }
+            let (mut lo, mut hi) = (0.0f64, 3.0f64);
+            for _ in 0..80 {
+                let mid = 0.5 * (lo + hi);
+                if touch_uncull(&a, &pose_a, &b, &at(mid)) {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            for s in [lo, hi] {
+                assert_eq!(
+                    parts_touch(&a, &pose_a, &b, &at(s)),
+                    touch_uncull(&a, &pose_a, &b, &at(s)),
+                    "at the boundary, offset {s}"
+                );
+            }
+            boundary += 1;
+        }
+        assert!(
+            touching > 200 && apart > 200 && boundary > 200,
+            "{touching} {apart} {boundary}"
+        );
     }
 }

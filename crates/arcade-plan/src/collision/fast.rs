@@ -55,15 +55,20 @@
 //!   (`[f32; L]` arrays the compiler vectorises) compiled four ways: `L = 1`
 //!   (scalar, [`StateValidator::is_valid`]), `L = 8` portable, `L = 8` under
 //!   AVX2+FMA and `L = 16` under AVX-512F, chosen at run time with
-//!   `is_x86_feature_detected!`. Every kernel evaluates the same arithmetic
+//!   `is_x86_feature_detected!` (motion checks default to the 8-lane AVX2
+//!   kernel, [`Kernel::best_for_motions`]). Every kernel evaluates the same arithmetic
 //!   per lane (no FMA contraction), and a lane's answer never depends on the
 //!   other lanes, so all kernels give identical answers (tested).
 //! - **Raked edge check** ([`StateValidator::is_motion_valid`]): the segment
 //!   `a -> b` is cut into `n = ceil(max_k |b_k - a_k| / resolution)` steps
 //!   (default resolution 0.05 rad, [`DEFAULT_RESOLUTION_RAD`]; both ends
-//!   included) and the `n + 1` points are dealt to the lanes so that each
-//!   round tests points spread along the whole edge: a collision anywhere is
-//!   found in the first rounds.
+//!   included; the points are [`EdgePoints`], the same for `b -> a`) and the
+//!   `n + 1` points are dealt to the lanes so that each round tests points
+//!   spread along the whole edge: a collision anywhere is found in the first
+//!   rounds. [`FastChecker::is_motion_valid_confirmed`] does the same at a
+//!   resolution the caller gives and hands every point the spheres flag to a
+//!   confirming check (the exact one, in [`crate::world::Confirmed`]) instead
+//!   of rejecting the edge.
 //!
 //! # Numerics
 //!
@@ -84,6 +89,7 @@ use arcade_core::{KinematicChain, Robot};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use thiserror::Error;
 
+use super::EdgePoints;
 use super::spheres::{Sphere, SphereError, SphereModel, bounding_sphere};
 use crate::validity::StateValidator;
 
@@ -95,6 +101,8 @@ pub const MAX_MOVING_LINKS: usize = 64;
 pub const DEFAULT_RESOLUTION_RAD: f64 = 0.05;
 /// Default inflation of every robot sphere against `f32` round-off (m).
 pub const DEFAULT_PADDING_M: f64 = 1e-4;
+/// Points of an edge spread along it per round of the raked edge check.
+const RAKE: usize = 16;
 /// Joint values beyond this magnitude are treated as invalid.
 pub const MAX_ABS_JOINT_VALUE: f64 = 1e4;
 
@@ -216,6 +224,22 @@ impl Kernel {
         }
     }
 
+    /// The kernel motion checks use by default: 8 lanes under AVX2 where
+    /// available (else [`Kernel::best`]). Raked edge points are spread along
+    /// the edge, so the lanes of one call need different parts of the
+    /// hierarchy; with 16 lanes the union of what they need grows. Measured
+    /// on the project's AVX-512 machine (`mbm_bench --kernel`, 400
+    /// MotionBenchMaker Fetch problems, planning validator at 0.01 rad): AVX2
+    /// planned in a median 200 ms and solved 192, AVX-512 291 ms and 170;
+    /// table-top edges 25 us against 23 us.
+    pub fn best_for_motions() -> Kernel {
+        if Kernel::Avx2.is_available() {
+            Kernel::Avx2
+        } else {
+            Kernel::best()
+        }
+    }
+
     /// The widest available multi-lane kernel.
     pub fn best() -> Kernel {
         [Kernel::Avx512, Kernel::Avx2]
@@ -245,7 +269,8 @@ pub struct FastOptions {
     pub resolution_rad: f64,
     /// Inflation of every robot sphere against `f32` round-off (m).
     pub padding_m: f64,
-    /// Multi-lane kernel for batches and motions (`None`: [`Kernel::best`]).
+    /// Multi-lane kernel for batches and motions (`None`: [`Kernel::best`]
+    /// for batches, [`Kernel::best_for_motions`] for motions).
     pub kernel: Option<Kernel>,
 }
 
@@ -354,6 +379,7 @@ pub struct FastChecker {
     fixed_collisions: Vec<Contact>,
     resolution: f64,
     kernel: Kernel,
+    motion_kernel: Kernel,
     scratch_len: usize,
 }
 
@@ -919,13 +945,19 @@ impl FastChecker {
             fixed_collisions,
             resolution: options.resolution_rad,
             kernel,
+            motion_kernel: options.kernel.unwrap_or_else(Kernel::best_for_motions),
             scratch_len,
         })
     }
 
-    /// The multi-lane kernel used by [`Self::check_batch`] and motions.
+    /// The multi-lane kernel used by [`Self::check_batch`].
     pub fn kernel(&self) -> Kernel {
         self.kernel
+    }
+
+    /// The multi-lane kernel used by motion checks.
+    pub fn motion_kernel(&self) -> Kernel {
+        self.motion_kernel
     }
 
     /// The edge resolution (rad).
@@ -1000,6 +1032,85 @@ impl FastChecker {
             }
         }
         Ok(())
+    }
+
+    /// The raked check of the segment `a -> b` at `resolution_rad` (its
+    /// [`EdgePoints`], both ends included, whatever the checker's own edge
+    /// resolution), where the sphere model is not the last word: each point
+    /// it flags (a possible contact, or a value the kernel cannot take) is
+    /// passed to `confirm`, and the motion is valid when every flagged point
+    /// is confirmed free. It stops at the first point `confirm` rejects.
+    /// Points the sphere model passes are free of the exact geometry too (it
+    /// is conservative), so with an exact `confirm` the answer is the exact
+    /// checker's on every point at that resolution
+    /// ([`crate::world::Confirmed`]). False for ends of the wrong length or
+    /// with non-finite values, and for a resolution that is not positive.
+    pub fn is_motion_valid_confirmed(
+        &self,
+        a: &[f64],
+        b: &[f64],
+        resolution_rad: f64,
+        confirm: &mut dyn FnMut(&[f64]) -> bool,
+    ) -> bool {
+        self.rake(a, b, resolution_rad, false, confirm)
+    }
+
+    /// The raked edge check: the points of `a -> b` at `resolution` dealt to
+    /// the lanes so that each round tests points spread along the whole
+    /// edge; `on_flagged` decides each point the kernel flags (in lane order
+    /// within a round). With `any`, the kernel stops at the first flagged lane
+    /// of a round (the others' bits are then incomplete): only right when
+    /// `on_flagged` rejects every point.
+    fn rake(
+        &self,
+        a: &[f64],
+        b: &[f64],
+        resolution: f64,
+        any: bool,
+        on_flagged: &mut dyn FnMut(&[f64]) -> bool,
+    ) -> bool {
+        let dof = self.dof;
+        if a.len() != dof || b.len() != dof {
+            return false;
+        }
+        let Some(edge) = EdgePoints::new(a, b, resolution) else {
+            return false;
+        };
+        let lanes = self.motion_kernel.lanes();
+        let points = edge.len();
+        // The raking order: RAKE virtual lanes, virtual lane v taking points
+        // v * rounds + round, so that consecutive checks are spread along the
+        // whole edge; consecutive entries of that order fill the kernel's lanes
+        // (one kernel call per virtual round at 16 lanes, 16 calls with the
+        // scalar kernel). The answer does not depend on the kernel.
+        let rounds = points.div_ceil(RAKE);
+        let mut order = (0..rounds)
+            .flat_map(|round| (0..RAKE).map(move |v| v * rounds + round))
+            .filter(|&i| i < points);
+        let mut buf = [[0.0f64; MAX_DOF]; 16];
+        loop {
+            let mut used = 0u32;
+            for (lane, slot) in buf.iter_mut().enumerate().take(lanes) {
+                let Some(i) = order.next() else { break };
+                edge.point(i, &mut slot[..dof]);
+                used |= 1 << lane;
+            }
+            if used == 0 {
+                break;
+            }
+            let get = |lane: usize| -> Option<&[f64]> {
+                (lane < 16 && (used >> lane) & 1 != 0).then(|| &buf[lane][..dof])
+            };
+            let mut flagged = self.run_kernel(self.motion_kernel, &get, any) & used;
+            while flagged != 0 {
+                let lane = flagged.trailing_zeros() as usize;
+                flagged &= flagged - 1;
+                if !on_flagged(&buf[lane][..dof]) {
+                    return false;
+                }
+            }
+        }
+        true
     }
 
     /// Every (moving link, other) contact at `q`, for diagnostics and for
@@ -1805,55 +1916,11 @@ impl StateValidator for FastChecker {
     }
 
     fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
-        let dof = self.dof;
-        if a.len() != dof || b.len() != dof {
-            return false;
-        }
-        let mut max_step = 0.0f64;
-        for (x, y) in a.iter().zip(b) {
-            let d = (y - x).abs();
-            if !d.is_finite() {
-                return false;
-            }
-            max_step = max_step.max(d);
-        }
-        // n steps, n + 1 points (both ends).
-        let steps = (max_step / self.resolution).ceil().clamp(1.0, 1e7) as usize;
-        let lanes = self.kernel.lanes();
-        let points = steps + 1;
-        let rounds = points.div_ceil(lanes);
-        let mut buf = [[0.0f64; MAX_DOF]; 16];
-        for round in 0..rounds {
-            // Lane l takes point l * rounds + round: spread along the edge.
-            let mut used = [false; 16];
-            for (lane, (slot, u)) in buf.iter_mut().zip(used.iter_mut()).take(lanes).enumerate() {
-                let i = lane * rounds + round;
-                if i >= points {
-                    continue;
-                }
-                let t = i as f64 / steps as f64;
-                for ((s, x), y) in slot.iter_mut().zip(a).zip(b) {
-                    *s = x + (y - x) * t;
-                }
-                *u = true;
-            }
-            let get = |lane: usize| -> Option<&[f64]> {
-                if used.get(lane).copied().unwrap_or(false) {
-                    buf.get(lane).map(|s| &s[..dof])
-                } else {
-                    None
-                }
-            };
-            let hit = self.run_kernel(self.kernel, &get, true);
-            if used
-                .iter()
-                .enumerate()
-                .any(|(l, &u)| u && hit & (1u32 << l) != 0)
-            {
-                return false;
-            }
-        }
-        true
+        self.rake(a, b, self.resolution, true, &mut |_| false)
+    }
+
+    fn motion_resolution(&self) -> Option<f64> {
+        Some(self.resolution)
     }
 }
 

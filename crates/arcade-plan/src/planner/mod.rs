@@ -58,6 +58,27 @@
 //! tight, in the spirit of VAMP. OMPL is the peer this planner is compared
 //! against in the benchmark script (see BENCHMARKS.md, section 2).
 //!
+//! # Motion checks and their resolution
+//!
+//! The planner only asks the validator; the resolution is the validator's
+//! ([`StateValidator::motion_resolution`](crate::StateValidator::motion_resolution)).
+//! The generator and the benchmark plan with
+//! [`World::planning_validator`](crate::world::World::planning_validator), a
+//! [`Confirmed`](crate::world::Confirmed) validator that tests every point of
+//! an edge at **0.01 rad** (the exact checker's motion resolution,
+//! [`DEFAULT_MOTION_RESOLUTION_RAD`](crate::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD);
+//! largest joint step between checked configurations, both ends included)
+//! with the sphere checker and asks the exact checker about each point the
+//! spheres flag. An edge it accepts is one
+//! [`ExactChecker::check_path`](crate::collision::ExactChecker::check_path)
+//! accepts at 0.01 rad, point for point, and the answer does not depend on
+//! the direction of the edge ([`EdgePoints`](crate::collision::EdgePoints)).
+//! The sphere checker alone ([`FastChecker`](crate::collision::fast::FastChecker)
+//! as the validator) samples edges at 0.05 rad: faster, but a path it accepts
+//! may touch an obstacle between its samples. Neither resolution bounds the
+//! distance a link moves between samples in the workspace (0.01 rad at the
+//! shoulder moves the gripper about 1 cm).
+//!
 //! # Continuous joints
 //!
 //! Continuous (unbounded) joints are **bounded**, not wrapped: [`Bounds`]
