@@ -6,7 +6,8 @@ The BENCHMARKS.md section 2 workload (issue 4): MotionBenchMaker Fetch problems 
 scene, both ends by IK, seeded), with collision checks per second for context.
 
 1. Runs ``cargo run --release -p arcade-plan --example mbm_bench`` (ours: plans every problem, times
-   the plan, shortcuts, re-validates every returned path with the exact checker at 0.005 rad), which
+   the plan, shortcuts, re-validates every returned path with the exact checker at ``--resolution``
+   rad, default 0.01, the resolution our planning validator checks motions at), which
    also writes every problem (start, goal, held joints, scene) as JSON.
 2. Builds the Python extension (``cargo build --release -p arcade-py``, into ``CARGO_TARGET_DIR``;
    the installed ``arcade`` package is not touched) and plans the same problems with OMPL's
@@ -14,14 +15,15 @@ scene, both ends by IK, seeded), with collision checks per second for context.
    (``setStateValidityCheckingResolution(0.005)``, MoveIt's default longest_valid_segment_fraction),
    and OUR exact collision checker (``arcade._native.CollisionChecker``, parry3d) as its state
    validity checker, called from Python. OMPL's returned paths are re-validated by the same exact
-   check. OMPL's time is the wall-clock time of ``SimpleSetup.solve`` (setup excluded), like ours.
+   check at the same ``--resolution``. OMPL's time is the wall-clock time of ``SimpleSetup.solve`` (setup excluded), like ours.
 3. Prints one table: per set, ours vs OMPL (solved, median, p95) and the ratio of medians, with
    VAMP's and OMPL's published numbers (BENCHMARKS.md) as fixed reference lines.
 
 Usage::
 
     python scripts/bench_planning.py --mbm-dir DIR [--limit N] [--sets a,b] [--tabletop 100]
-        [--time-limit 1.0] [--ompl-time-limit 1.0] [--no-ompl] [--urdf FILE --srdf FILE]
+        [--time-limit 1.0] [--ompl-time-limit 1.0] [--resolution 0.01] [--no-ompl]
+        [--urdf FILE --srdf FILE]
         [--package-dir DIR] [--out results.json]
 
 ``DIR`` holds MotionBenchMaker sets (``<set>/sceneNNNN.yaml`` + ``requestNNNN.yaml``). Planning is
@@ -77,6 +79,7 @@ def run_ours(args: argparse.Namespace, json_path: pathlib.Path) -> dict:
         cmd += ["--srdf", str(args.srdf)]
     cmd += ["--time-limit-ms", str(args.time_limit * 1e3), "--tabletop", str(args.tabletop)]
     cmd += ["--seed", str(args.seed), "--json", str(json_path)]
+    cmd += ["--resolution", str(args.resolution)]
     if args.no_rates:
         cmd += ["--no-rates"]
     print("$", " ".join(cmd), flush=True)
@@ -162,7 +165,7 @@ def run_ompl(native, report: dict, args: argparse.Namespace) -> dict[tuple[str, 
             pts = np.array(
                 [[path.getState(k)[i] for i in range(dof)] for k in range(path.getStateCount())]
             )
-            valid_path = bool(checker.check_path(pts, 0.005))
+            valid_path = bool(checker.check_path(pts, args.resolution))
         results[(p["set"], p["id"])] = {
             "solved": solved,
             "plan_s": elapsed if solved else None,
@@ -259,6 +262,12 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=1.0, help="our per-plan limit (s)")
     ap.add_argument("--ompl-time-limit", type=float, default=1.0, help="OMPL's per-plan limit (s)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument(
+        "--resolution",
+        type=float,
+        default=0.01,
+        help="joint step (rad) of the exact re-check of every returned path, ours and OMPL's",
+    )
     ap.add_argument("--no-ompl", action="store_true", help="skip the OMPL column")
     ap.add_argument("--no-rates", action="store_true", help="skip collision checks per second")
     ap.add_argument("--out", type=pathlib.Path, help="write all results as JSON")

@@ -48,14 +48,12 @@ use std::time::{Duration, Instant};
 
 use arcade_core::ik::{IkOptions, IkSolver, IkTarget};
 use arcade_core::package::PackageResolver;
-use arcade_core::robot::Geometry;
-use arcade_core::scene::{Scene, TriangleMesh};
+use arcade_core::scene::Scene;
 use arcade_core::{KinematicChain, LoadOptions, Robot, Transform};
 use arcade_plan::StateValidator;
 use arcade_plan::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD;
-use arcade_plan::collision::fast::{FastChecker, FastOptions, Kernel};
-use arcade_plan::collision::spheres::{SphereModel, SphereOptions};
-use arcade_plan::collision::{AcmOptions, AllowedCollisionMatrix, ExactChecker};
+use arcade_plan::collision::fast::{FastOptions, Kernel};
+use arcade_plan::collision::{AcmOptions, AllowedCollisionMatrix};
 use arcade_plan::planner::{Bounds, PlanError, Planner, PlannerOptions, ShortcutOptions};
 use arcade_plan::world::World;
 use rand::{Rng, SeedableRng};
@@ -443,9 +441,8 @@ fn tabletop_problems(
     Ok(out)
 }
 
-/// The planning world, as [`World::new`] builds it, except that robots with
-/// mesh collision geometry get their sphere model from the meshes
-/// (`World::new` uses `SphereModel::from_robot`, which refuses meshes), and
+/// The planning world, as [`World::new`] builds it (meshes included: the
+/// sphere model reads them), except that
 /// the fast checker's edge resolution is `fast_resolution` when given; the
 /// exact checker's motion resolution (and so the planning validator's) is
 /// `planning_resolution`.
@@ -482,49 +479,15 @@ fn make_world_at_default(
         None if arcade_core::fetch::is_fetch_like(robot) => AllowedCollisionMatrix::fetch()?,
         None => AllowedCollisionMatrix::compute(robot, &AcmOptions::default())?,
     };
-    let has_meshes = robot.links.iter().any(|l| {
-        l.collision
-            .iter()
-            .any(|c| matches!(c.geometry, Geometry::Mesh { .. }))
-    });
-    if !has_meshes {
-        return Ok(World::with_fast_options(
-            robot,
-            chain,
-            scene,
-            Some(acm),
-            &options,
-        )?);
-    }
-    let mut planning_scene = scene.clone();
-    planning_scene.objects.retain(|o| !o.task_object);
-    let exact = ExactChecker::new(robot, chain, &planning_scene, acm.clone())?;
-    let loader = |g: &Geometry| -> Result<Vec<[f64; 3]>, String> {
-        match g {
-            Geometry::Mesh { path: Some(p), .. } => TriangleMesh::from_stl_file(p)
-                .map(|m| m.vertices)
-                .map_err(|e| e.to_string()),
-            Geometry::Mesh { uri, .. } => Err(format!("mesh '{uri}' could not be resolved")),
-            _ => Err("not a mesh".into()),
-        }
-    };
-    let model = SphereModel::from_robot_with_meshes(robot, &SphereOptions::default(), &loader)?;
-    let mut allowed: Vec<(String, String)> = acm
-        .iter()
-        .map(|(a, b, _)| (a.to_owned(), b.to_owned()))
-        .collect();
-    allowed.extend(
-        planning_scene
-            .allowed_collisions
-            .iter()
-            .map(|[a, b]| (a.clone(), b.clone())),
-    );
-    let fast = FastChecker::new(robot, chain, &model, &planning_scene, &allowed, &options)?;
-    Ok(World {
-        exact,
-        fast,
-        planning_scene,
-    })
+    // Meshes (a user-supplied description such as the official Fetch one) are read and covered
+    // by `SphereModel::from_robot` inside `World`.
+    Ok(World::with_fast_options(
+        robot,
+        chain,
+        scene,
+        Some(acm),
+        &options,
+    )?)
 }
 
 fn plan_one(

@@ -221,13 +221,13 @@ fn link_shape(
 
 /// A closed mesh whose volume is below this fraction of its convex hull's
 /// is treated as non-convex.
-const NON_CONVEX_FILL: f64 = 0.9;
+pub(crate) const NON_CONVEX_FILL: f64 = 0.9;
 
 /// Volume enclosed by a closed triangle mesh, or `None` when it is not
 /// (nearly) closed or has no volume. "Nearly": at most 2 % of the edges are
 /// not shared by exactly two triangles (exported meshes often have a few
 /// such seams; the volume is then still close).
-fn closed_mesh_volume(points: &[Vector], triangles: &[[u32; 3]]) -> Option<f64> {
+pub(crate) fn closed_mesh_volume(points: &[Vector], triangles: &[[u32; 3]]) -> Option<f64> {
     let mut edges: std::collections::HashMap<(u32, u32), u32> = std::collections::HashMap::new();
     for t in triangles {
         for k in 0..3 {

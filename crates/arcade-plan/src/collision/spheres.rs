@@ -23,18 +23,26 @@
 //! - **Sphere**: itself (overshoot 0).
 //! - **Capsule**: its cylinder as above plus the two end spheres.
 //! - **Mesh**: the box spanned by its vertices in the shape frame (the mesh
-//!   lies inside it), covered as a box. The overshoot bound is then measured
-//!   from that box, not from the mesh surface. Vertices come from a caller's
-//!   loader ([`SphereModel::from_robot_with_meshes`]); ARCADE's embedded Fetch
-//!   has primitives only.
+//!   lies inside it), covered as a box, less the spheres that miss the convex
+//!   hull of the vertices (they cover nothing of the mesh; see [`cover_mesh`]).
+//!   The overshoot bound is then measured from that box, not from the mesh
+//!   surface. [`SphereModel::from_robot`] reads the mesh files and covers a
+//!   closed non-convex mesh by the spheres that meet its triangle surface
+//!   instead, as the exact checker tests it ([`cover_mesh_file`]); a caller's
+//!   vertex loader ([`SphereModel::from_robot_with_meshes`]) gets hull covers.
+//!   ARCADE's embedded Fetch has primitives only.
 //!
 //! [`SphereModel::coverage`] reports, per link, the geometry volume, the
 //! sphere-union volume (Monte Carlo) and the overshoot bound.
 
 use arcade_core::Robot;
 use arcade_core::robot::Geometry;
+use arcade_core::scene::TriangleMesh;
 use arcade_core::transform::Transform;
 use nalgebra::Vector3;
+use parry3d_f64::math::{Pose, Vector};
+use parry3d_f64::query::PointQuery;
+use parry3d_f64::shape::{ConvexPolyhedron, Shape, TriMesh};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use thiserror::Error;
@@ -177,11 +185,32 @@ pub struct SphereModel {
 }
 
 impl SphereModel {
-    /// Covers every link's collision geometry. Meshes are an error here (use
-    /// [`Self::from_robot_with_meshes`]).
+    /// Covers every link's collision geometry. Meshes are read from their
+    /// resolved files (binary or ASCII STL; an unresolved `package://` URI or
+    /// another format is an error) and covered the way the exact checker
+    /// treats them: a mesh that fills at least 90 % of its convex hull (or is
+    /// not closed) by the spheres that meet its hull, a closed mesh that fills
+    /// less (not convex, such as Fetch's official base and torso) by the
+    /// spheres that meet its triangle surface, which is what the exact
+    /// checker tests against such a mesh (see [`super::exact`]).
     pub fn from_robot(robot: &Robot, options: &SphereOptions) -> Result<Self, SphereError> {
-        Self::from_robot_with_meshes(robot, options, &|_| {
-            Err("no mesh loader given (use SphereModel::from_robot_with_meshes)".to_owned())
+        check_options(options)?;
+        Self::build(robot, options, &mut |link, geometry| match geometry {
+            Geometry::Mesh { uri, path, scale } => {
+                let err = |reason: String| SphereError::MeshVertices {
+                    link: link.to_owned(),
+                    uri: uri.clone(),
+                    reason,
+                };
+                let Some(path) = path else {
+                    return Err(err(
+                        "the mesh could not be resolved (give its package directory)".to_owned(),
+                    ));
+                };
+                let mesh = TriangleMesh::from_stl_file(path).map_err(|e| err(e.to_string()))?;
+                cover_mesh_file(link, &mesh, *scale, options)
+            }
+            g => cover_geometry(link, g, options),
         })
     }
 
@@ -193,25 +222,33 @@ impl SphereModel {
         mesh_vertices: &MeshLoader,
     ) -> Result<Self, SphereError> {
         check_options(options)?;
+        Self::build(robot, options, &mut |link, geometry| match geometry {
+            Geometry::Mesh { uri, scale, .. } => {
+                let verts =
+                    mesh_vertices(geometry).map_err(|reason| SphereError::MeshVertices {
+                        link: link.to_owned(),
+                        uri: uri.clone(),
+                        reason,
+                    })?;
+                cover_mesh(link, &verts, *scale, options)
+            }
+            g => cover_geometry(link, g, options),
+        })
+    }
+
+    /// The model with `cover(link, geometry)` for each collision shape.
+    fn build(
+        robot: &Robot,
+        options: &SphereOptions,
+        cover: &mut dyn FnMut(&str, &Geometry) -> Result<ShapeCover, SphereError>,
+    ) -> Result<Self, SphereError> {
         let mut links = Vec::with_capacity(robot.links.len());
         for link in &robot.links {
             let mut spheres = Vec::new();
             let mut overshoot = 0.0f64;
             let mut volume = 0.0;
             for shape in &link.collision {
-                let cover = match &shape.geometry {
-                    Geometry::Mesh { uri, scale, .. } => {
-                        let verts = mesh_vertices(&shape.geometry).map_err(|reason| {
-                            SphereError::MeshVertices {
-                                link: link.name.clone(),
-                                uri: uri.clone(),
-                                reason,
-                            }
-                        })?;
-                        cover_mesh(&link.name, &verts, *scale, options)?
-                    }
-                    g => cover_geometry(&link.name, g, options)?,
-                };
+                let cover = cover(&link.name, &shape.geometry)?;
                 overshoot = overshoot.max(cover.overshoot_bound_m);
                 volume += cover.volume_m3;
                 spheres.extend(
@@ -387,7 +424,7 @@ fn positive(link: &str, what: &str, v: f64) -> Result<f64, SphereError> {
 }
 
 /// Covers one primitive geometry (in its own frame). `link` names it in errors.
-/// Meshes are an error here (see [`SphereModel::from_robot_with_meshes`]).
+/// Meshes are an error here (see [`SphereModel::from_robot`], which reads them).
 pub fn cover_geometry(
     link: &str,
     geometry: &Geometry,
@@ -440,7 +477,16 @@ pub fn cover_geometry(
     }
 }
 
-/// Covers a mesh by the box its scaled vertices span (in the shape frame).
+/// Covers a mesh: the grid cover of the box its scaled vertices span (in the
+/// shape frame), less every sphere that misses the vertices' convex hull.
+///
+/// The mesh lies inside its hull and every point of the hull lies in a grid
+/// cell whose sphere therefore meets the hull, so the spheres that are kept
+/// still cover the mesh; dropping the others only shrinks the union (for a
+/// slanted link, most of the box). A sphere is dropped only when parry3d puts
+/// its centre more than its radius plus 1 um from the hull. A degenerate hull
+/// (a flat mesh) keeps the whole box cover. The overshoot bound is the box
+/// cover's (measured from the box).
 pub fn cover_mesh(
     link: &str,
     vertices: &[[f64; 3]],
@@ -478,7 +524,56 @@ pub fn cover_mesh(
         0.5 * (hi[1] - lo[1]),
         0.5 * (hi[2] - lo[2]),
     ];
-    cover_box(link, c, h, options)
+    let mut cover = cover_box(link, c, h, options)?;
+    let points = scaled_points(vertices, scale);
+    if let Some(hull) = ConvexPolyhedron::from_convex_hull(&points) {
+        keep_meeting(&mut cover, &hull, true);
+    }
+    Ok(cover)
+}
+
+/// Covers a mesh read from its file the way the exact checker sees it: a
+/// closed mesh that fills less than 90 % of its hull by the spheres of the
+/// box cover that meet its triangle surface (the exact checker tests such a
+/// mesh as a surface), any other by those that meet its hull
+/// ([`cover_mesh`]). Every point of the surface lies in a grid cell whose
+/// sphere then meets the surface, so the kept spheres cover it.
+pub fn cover_mesh_file(
+    link: &str,
+    mesh: &TriangleMesh,
+    scale: [f64; 3],
+    options: &SphereOptions,
+) -> Result<ShapeCover, SphereError> {
+    let mut cover = cover_mesh(link, &mesh.vertices, scale, options)?;
+    let points = scaled_points(&mesh.vertices, scale);
+    let Some(hull) = ConvexPolyhedron::from_convex_hull(&points) else {
+        return Ok(cover);
+    };
+    let hull_volume = hull.mass_properties(1.0).mass();
+    if let Some(v) = super::exact::closed_mesh_volume(&points, &mesh.triangles)
+        && v < super::exact::NON_CONVEX_FILL * hull_volume
+        && let Ok(surface) = TriMesh::new(points, mesh.triangles.clone())
+    {
+        keep_meeting(&mut cover, &surface, false);
+    }
+    Ok(cover)
+}
+
+fn scaled_points(vertices: &[[f64; 3]], scale: [f64; 3]) -> Vec<Vector> {
+    vertices
+        .iter()
+        .map(|v| Vector::new(v[0] * scale[0], v[1] * scale[1], v[2] * scale[2]))
+        .collect()
+}
+
+/// Keeps the spheres of `cover` whose centre lies within their radius (plus
+/// 1 um) of `shape` (`solid`: distance 0 inside it).
+fn keep_meeting(cover: &mut ShapeCover, shape: &dyn PointQuery, solid: bool) {
+    let at = Pose::identity();
+    cover.spheres.retain(|sphere| {
+        let centre = Vector::new(sphere.center[0], sphere.center[1], sphere.center[2]);
+        shape.distance_to_point(&at, centre, solid) <= sphere.radius + 1e-6
+    });
 }
 
 /// Grid cover of the box with half sides `h` centred at `c`.
@@ -689,6 +784,61 @@ mod tests {
             !point_in_geometry(&Transform::IDENTITY, g, p)
                 || cover.spheres.iter().any(|s| s.contains(p))
         })
+    }
+
+    #[test]
+    fn mesh_cover_keeps_only_spheres_that_meet_the_hull_and_covers_it() {
+        // A slanted slab: a 30 x 4 x 4 cm bar turned by 0.6 rad in the xy plane, as the
+        // vertices of its 8 corners (a mesh's vertex cloud), scaled by 1.5 in x.
+        let (c, sn) = (0.6f64.cos(), 0.6f64.sin());
+        let (u, v, w) = ([c, sn, 0.0], [-sn, c, 0.0], [0.0, 0.0, 1.0]);
+        let mut corners = Vec::new();
+        for a in [-0.15, 0.15] {
+            for b in [-0.02, 0.02] {
+                for c in [-0.02, 0.02] {
+                    corners.push([0, 1, 2].map(|k| a * u[k] + b * v[k] + c * w[k]));
+                }
+            }
+        }
+        let scale = [1.5, 1.0, 1.0];
+        let o = SphereOptions {
+            max_overshoot_m: 0.005,
+            ..SphereOptions::default()
+        };
+        let cover = cover_mesh("bar", &corners, scale, &o).unwrap();
+        // The box cover of the same vertex box, for comparison.
+        let scaled: Vec<[f64; 3]> = corners
+            .iter()
+            .map(|p| [p[0] * scale[0], p[1], p[2]])
+            .collect();
+        let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+        for p in &scaled {
+            for k in 0..3 {
+                lo[k] = lo[k].min(p[k]);
+                hi[k] = hi[k].max(p[k]);
+            }
+        }
+        let c = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
+        let h = [0, 1, 2].map(|k| 0.5 * (hi[k] - lo[k]));
+        let full = cover_box("bar", c, h, &o).unwrap();
+        assert!(
+            cover.spheres.len() * 5 <= full.spheres.len() * 3,
+            "{} of {}",
+            cover.spheres.len(),
+            full.spheres.len()
+        );
+        // Every point of the (scaled) bar, sampled as convex combinations of its corners,
+        // lies in a kept sphere.
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for _ in 0..20_000 {
+            let (a, b, cc) = (
+                rng.random_range(-0.15..=0.15),
+                rng.random_range(-0.02..=0.02),
+                rng.random_range(-0.02..=0.02),
+            );
+            let p = [0, 1, 2].map(|k| (a * u[k] + b * v[k] + cc * w[k]) * scale[k]);
+            assert!(cover.spheres.iter().any(|s| s.contains(p)), "{p:?}");
+        }
     }
 
     #[test]

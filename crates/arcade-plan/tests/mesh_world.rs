@@ -1,0 +1,193 @@
+//! A planning world for a robot whose collision geometry is meshes (a user's URDF, such as the
+//! official Fetch description): the sphere model reads the mesh files and covers each mesh the
+//! way the exact checker tests it (a convex mesh by its hull, a closed non-convex one by its
+//! triangle surface), and the fast checker stays conservative against the exact one.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::collections::HashMap;
+
+use arcade_core::scene::{Scene, SceneObject, SceneShape, TriangleMesh};
+use arcade_core::{GroupSpec, KinematicChain, Robot};
+use arcade_plan::StateValidator;
+use arcade_plan::collision::AllowedCollisionMatrix;
+use arcade_plan::collision::spheres::{SphereOptions, cover_mesh, cover_mesh_file};
+use arcade_plan::world::World;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// An axis-aligned cube of side `s` centred at `c`, as 8 vertices and 12 outward triangles.
+fn cube_at(c: [f64; 3], s: f64, first: u32) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let h = s / 2.0;
+    let v = |i: u32| {
+        [
+            c[0] + if i & 1 == 0 { -h } else { h },
+            c[1] + if i & 2 == 0 { -h } else { h },
+            c[2] + if i & 4 == 0 { -h } else { h },
+        ]
+    };
+    let t = [
+        [0, 2, 1],
+        [1, 2, 3],
+        [4, 5, 6],
+        [5, 7, 6],
+        [0, 1, 4],
+        [1, 5, 4],
+        [2, 6, 3],
+        [3, 6, 7],
+        [0, 4, 2],
+        [2, 4, 6],
+        [1, 3, 5],
+        [3, 7, 5],
+    ];
+    (
+        (0..8).map(v).collect(),
+        t.iter().map(|t| t.map(|i| i + first)).collect(),
+    )
+}
+
+/// Two 0.2 m cubes 0.6 m apart along x: a closed mesh that fills half of its hull.
+fn two_cubes() -> TriangleMesh {
+    let (mut vertices, mut triangles) = cube_at([-0.3, 0.0, 0.0], 0.2, 0);
+    let (v, t) = cube_at([0.3, 0.0, 0.0], 0.2, 8);
+    vertices.extend(v);
+    triangles.extend(t);
+    TriangleMesh {
+        vertices,
+        triangles,
+    }
+}
+
+fn probe(name: &str, at: [f64; 3], half: f64) -> SceneObject {
+    SceneObject {
+        name: name.into(),
+        shape: SceneShape::Box {
+            size: [2.0 * half; 3],
+        },
+        position: at,
+        orientation_wxyz: [1.0, 0.0, 0.0, 0.0],
+        task_object: false,
+    }
+}
+
+/// A one-joint robot: `arm` turns about z at the base and carries the two-cube mesh 1 m out
+/// along x (so the cubes sit at x = 0.7 and 1.3).
+fn robot(dir: &std::path::Path) -> Robot {
+    std::fs::write(dir.join("two.stl"), two_cubes().to_stl_binary()).unwrap();
+    let urdf = r#"<robot name="m">
+      <link name="base"/>
+      <link name="arm"><collision><origin xyz="1 0 0"/>
+        <geometry><mesh filename="two.stl"/></geometry></collision></link>
+      <joint name="j" type="revolute"><parent link="base"/><child link="arm"/>
+        <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+    </robot>"#;
+    let path = dir.join("m.urdf");
+    std::fs::write(&path, urdf).unwrap();
+    Robot::from_urdf_file(&path, &Default::default()).unwrap()
+}
+
+fn chain(robot: &Robot) -> KinematicChain {
+    let spec = GroupSpec {
+        name: "g".into(),
+        base_link: "base".into(),
+        tip_link: "arm".into(),
+        joints: None,
+    };
+    KinematicChain::new(robot, &spec, &HashMap::new()).unwrap()
+}
+
+fn scene(objects: Vec<SceneObject>) -> Scene {
+    Scene {
+        frame: "base".into(),
+        objects,
+        ..Scene::default()
+    }
+}
+
+#[test]
+fn a_non_convex_mesh_is_covered_by_the_spheres_that_meet_its_surface() {
+    let mesh = two_cubes();
+    let o = SphereOptions::default();
+    let surface = cover_mesh_file("arm", &mesh, [1.0; 3], &o).unwrap();
+    let hull = cover_mesh("arm", &mesh.vertices, [1.0; 3], &o).unwrap();
+    assert!(
+        surface.spheres.len() < hull.spheres.len(),
+        "{} vs {}",
+        surface.spheres.len(),
+        hull.spheres.len()
+    );
+    // Every point of both cubes' surfaces lies in a kept sphere.
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    for _ in 0..20_000 {
+        let cx = if rng.random_bool(0.5) { -0.3 } else { 0.3 };
+        let mut p = [
+            rng.random_range(-0.1..=0.1),
+            rng.random_range(-0.1..=0.1),
+            rng.random_range(-0.1..=0.1),
+        ];
+        let face = rng.random_range(0..3);
+        p[face] = if rng.random_bool(0.5) { -0.1 } else { 0.1 };
+        p[0] += cx;
+        assert!(surface.spheres.iter().any(|s| s.contains(p)), "{p:?}");
+    }
+    // No kept sphere reaches the middle of the gap between the cubes.
+    assert!(!surface.spheres.iter().any(|s| s.contains([0.0, 0.0, 0.0])));
+    assert!(hull.spheres.iter().any(|s| s.contains([0.0, 0.0, 0.0])));
+}
+
+#[test]
+fn a_world_of_a_mesh_robot_plans_with_a_conservative_fast_checker() {
+    let dir = tempfile::tempdir().unwrap();
+    let robot = robot(dir.path());
+    let chain = chain(&robot);
+    // A probe in the gap between the cubes at q = 0 (x = 1.0): free for the exact checker,
+    // which tests a non-convex mesh as its surface, and for the fast one.
+    let gap = scene(vec![probe("gap", [1.0, 0.0, 0.0], 0.03)]);
+    let world = World::new(&robot, &chain, &gap, Some(AllowedCollisionMatrix::new())).unwrap();
+    assert!(world.exact.is_valid(&[0.0]));
+    assert!(world.fast.is_valid(&[0.0]));
+    // Turned by 0.5 rad, a face of the arm's near cube (centre (0.614, 0.336)) cuts through a
+    // probe at (0.566, 0.424); a probe wholly inside that cube touches no surface.
+    let inside = scene(vec![probe("inside", [0.614, 0.336, 0.0], 0.03)]);
+    let world = World::new(&robot, &chain, &inside, Some(AllowedCollisionMatrix::new())).unwrap();
+    assert!(world.exact.is_valid(&[0.5]));
+    let near = scene(vec![probe("near", [0.566, 0.424, 0.0], 0.03)]);
+    let world = World::new(&robot, &chain, &near, Some(AllowedCollisionMatrix::new())).unwrap();
+    assert!(!world.exact.is_valid(&[0.5]));
+    assert!(!world.fast.is_valid(&[0.5]));
+    // Conservative on random scenes: wherever the exact checker finds contact, so does the
+    // fast one; the confirmed validator equals the exact checker.
+    let mut rng = ChaCha8Rng::seed_from_u64(9);
+    let mut contacts = 0;
+    for s in 0..20 {
+        let objects = (0..6)
+            .map(|i| {
+                let (r, a) = (rng.random_range(0.4..1.6), rng.random_range(-3.2..3.2));
+                let at = [
+                    r * f64::cos(a),
+                    r * f64::sin(a),
+                    rng.random_range(-0.15..0.15),
+                ];
+                probe(&format!("p{s}_{i}"), at, rng.random_range(0.01..0.05))
+            })
+            .collect();
+        let world = World::new(
+            &robot,
+            &chain,
+            &scene(objects),
+            Some(AllowedCollisionMatrix::new()),
+        )
+        .unwrap();
+        let confirmed = world.planning_validator();
+        for _ in 0..200 {
+            let q = [rng.random_range(-3.0..3.0)];
+            let exact = world.exact.is_valid(&q);
+            if !exact {
+                contacts += 1;
+                assert!(!world.fast.is_valid(&q), "scene {s}, q = {q:?}");
+            }
+            assert_eq!(confirmed.is_valid(&q), exact, "scene {s}, q = {q:?}");
+        }
+    }
+    assert!(contacts > 100, "{contacts} contacts");
+}
