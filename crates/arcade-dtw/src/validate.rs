@@ -234,8 +234,8 @@ fn more_after(i: usize, l: usize, h: usize) -> bool {
 /// roundings). The kernels only ever compare row minima against the budget, so an upper bound
 /// is all that exactness needs: a candidate is abandoned only where its final sum would exceed
 /// `T`, and its decision is taken from the sum itself otherwise. (An exact `B`, by bisection
-/// on the bit pattern, costs about 63 square roots per candidate and round: a tenth of the
-/// work at length 100.)
+/// on the bit pattern, costs about 63 dependent square roots and additions per candidate and
+/// round: by estimate 10-20% of a lane's kernel work at length 100.)
 pub(crate) fn squared_budget(partial: f64, threshold: f64) -> f64 {
     if !(partial <= threshold) {
         return f64::NEG_INFINITY;
