@@ -3,6 +3,8 @@
 //! contacts at known FK positions, self-collision, the allowed-collision
 //! matrix, path checking, meshes, and (opt-in) the MotionBenchMaker goals.
 
+mod common;
+
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -396,31 +398,7 @@ fn paths_are_checked_at_the_stated_resolution() {
 
 /// A cube of side `s` centred at the origin.
 fn cube(s: f64) -> TriangleMesh {
-    let h = s / 2.0;
-    let v = |i: u32| {
-        [
-            if i & 1 == 0 { -h } else { h },
-            if i & 2 == 0 { -h } else { h },
-            if i & 4 == 0 { -h } else { h },
-        ]
-    };
-    TriangleMesh {
-        vertices: (0..8).map(v).collect(),
-        triangles: vec![
-            [0, 2, 1],
-            [1, 2, 3],
-            [4, 5, 6],
-            [5, 7, 6],
-            [0, 1, 4],
-            [1, 5, 4],
-            [2, 6, 3],
-            [3, 6, 7],
-            [0, 4, 2],
-            [2, 4, 6],
-            [1, 3, 5],
-            [3, 7, 5],
-        ],
-    }
+    common::cube_at([0.0; 3], s, 0)
 }
 
 #[test]

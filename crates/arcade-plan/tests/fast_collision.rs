@@ -4,6 +4,8 @@
 
 #![allow(clippy::expect_used, clippy::unwrap_used)]
 
+mod common;
+
 use std::collections::{HashMap, HashSet};
 
 use arcade_core::fetch::{fetch, fetch_group};
@@ -28,21 +30,6 @@ fn chain(robot: &Robot, group: &str) -> KinematicChain {
         held.insert("torso_lift_joint".to_owned(), 0.2);
     }
     KinematicChain::new(robot, &spec, &held).expect("chain")
-}
-
-fn random_q(chain: &KinematicChain, rng: &mut ChaCha8Rng) -> Vec<f64> {
-    chain
-        .joints()
-        .iter()
-        .map(|j| {
-            let (lo, hi) = if j.limits.is_bounded() {
-                (j.limits.lower, j.limits.upper)
-            } else {
-                (-std::f64::consts::PI, std::f64::consts::PI)
-            };
-            rng.random_range(lo..=hi)
-        })
-        .collect()
 }
 
 fn to_pose(t: &Transform) -> Pose {
@@ -394,7 +381,7 @@ fn fast_checker_is_conservative_on_random_scenes() {
                 fast.fixed_collisions()
             );
             for _ in 0..400 {
-                let q = random_q(&c, &mut rng);
+                let q = common::random_q(&c, &mut rng);
                 let contacts = exact.contacts(&poses(&robot, &c, &q), &allowed_set);
                 let e = !contacts.is_empty();
                 let f = !fast.is_valid(&q);
@@ -498,7 +485,7 @@ fn every_surface_point_is_covered_after_fk() {
         let c = chain(&robot, group);
         // Links the group moves: their pose changes between two configurations.
         let p0 = poses(&robot, &c, &c.mid_configuration());
-        let p1 = poses(&robot, &c, &random_q(&c, &mut rng));
+        let p1 = poses(&robot, &c, &common::random_q(&c, &mut rng));
         let moving: Vec<usize> = (0..robot.links.len())
             .filter(|&i| {
                 !robot.links[i].collision.is_empty()
@@ -507,7 +494,7 @@ fn every_surface_point_is_covered_after_fk() {
             .collect();
         assert!(moving.len() >= 9, "{group}: {moving:?}");
         for _ in 0..300 {
-            let q = random_q(&c, &mut rng);
+            let q = common::random_q(&c, &mut rng);
             let ps = poses(&robot, &c, &q);
             let li = moving[rng.random_range(0..moving.len())];
             let link = &robot.links[li];
@@ -569,7 +556,7 @@ fn all_kernels_agree_with_scalar() {
         let n = 3001;
         let mut qs = Vec::with_capacity(n * dof);
         for i in 0..n {
-            let mut q = random_q(&c, &mut rng);
+            let mut q = common::random_q(&c, &mut rng);
             if i % 97 == 5 {
                 q[i % dof] = f64::NAN;
             }
@@ -620,8 +607,8 @@ fn raked_motion_matches_pointwise_checks() {
     let res = fast.resolution_rad();
     let mut valid_edges = 0;
     for i in 0..300 {
-        let a = random_q(&c, &mut rng);
-        let mut b = random_q(&c, &mut rng);
+        let a = common::random_q(&c, &mut rng);
+        let mut b = common::random_q(&c, &mut rng);
         if i % 2 == 0 {
             // Short edges, mostly free.
             for (x, y) in b.iter_mut().zip(&a) {

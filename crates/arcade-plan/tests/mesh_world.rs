@@ -5,6 +5,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+mod common;
+
 use std::collections::HashMap;
 
 use arcade_core::scene::{Scene, SceneObject, SceneShape, TriangleMesh};
@@ -16,46 +18,13 @@ use arcade_plan::world::World;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// An axis-aligned cube of side `s` centred at `c`, as 8 vertices and 12 outward triangles.
-fn cube_at(c: [f64; 3], s: f64, first: u32) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
-    let h = s / 2.0;
-    let v = |i: u32| {
-        [
-            c[0] + if i & 1 == 0 { -h } else { h },
-            c[1] + if i & 2 == 0 { -h } else { h },
-            c[2] + if i & 4 == 0 { -h } else { h },
-        ]
-    };
-    let t = [
-        [0, 2, 1],
-        [1, 2, 3],
-        [4, 5, 6],
-        [5, 7, 6],
-        [0, 1, 4],
-        [1, 5, 4],
-        [2, 6, 3],
-        [3, 6, 7],
-        [0, 4, 2],
-        [2, 4, 6],
-        [1, 3, 5],
-        [3, 7, 5],
-    ];
-    (
-        (0..8).map(v).collect(),
-        t.iter().map(|t| t.map(|i| i + first)).collect(),
-    )
-}
-
 /// Two 0.2 m cubes 0.6 m apart along x: a closed mesh that fills half of its hull.
 fn two_cubes() -> TriangleMesh {
-    let (mut vertices, mut triangles) = cube_at([-0.3, 0.0, 0.0], 0.2, 0);
-    let (v, t) = cube_at([0.3, 0.0, 0.0], 0.2, 8);
-    vertices.extend(v);
-    triangles.extend(t);
-    TriangleMesh {
-        vertices,
-        triangles,
-    }
+    let mut mesh = common::cube_at([-0.3, 0.0, 0.0], 0.2, 0);
+    let other = common::cube_at([0.3, 0.0, 0.0], 0.2, 8);
+    mesh.vertices.extend(other.vertices);
+    mesh.triangles.extend(other.triangles);
+    mesh
 }
 
 fn probe(name: &str, at: [f64; 3], half: f64) -> SceneObject {

@@ -8,6 +8,8 @@
 //! stand, Fetch starting from its tucked arm). Run with `--nocapture` for the
 //! counts.
 
+mod common;
+
 use std::collections::HashMap;
 
 use arcade_core::scene::{Scene, SceneObject, SceneShape};
@@ -96,21 +98,6 @@ fn cluttered_scene() -> Scene {
     }
 }
 
-fn random_q(chain: &KinematicChain, rng: &mut ChaCha8Rng) -> Vec<f64> {
-    chain
-        .joints()
-        .iter()
-        .map(|j| {
-            let (lo, hi) = if j.limits.is_bounded() {
-                (j.limits.lower, j.limits.upper)
-            } else {
-                (-std::f64::consts::PI, std::f64::consts::PI)
-            };
-            rng.random_range(lo..=hi)
-        })
-        .collect()
-}
-
 /// `q + d`, clamped into the joint limits.
 fn step_within_limits(chain: &KinematicChain, q: &[f64], d: &[f64]) -> Vec<f64> {
     q.iter()
@@ -161,7 +148,7 @@ fn grazing_segments(
     let mut tries = 0;
     while out.len() < count && tries < 2000 * count {
         tries += 1;
-        let q0 = random_q(chain, &mut rng);
+        let q0 = common::random_q(chain, &mut rng);
         let q1 = step_within_limits(chain, &q0, &random_offset(chain.dof(), 0.6, &mut rng));
         if !valid(&q0) || valid(&q1) {
             continue;
@@ -363,17 +350,17 @@ fn agreement(
         let a = if !extra.is_empty() && i % 4 == 0 {
             extra[i / 4 % extra.len()].clone()
         } else {
-            let mut q = random_q(chain, &mut rng);
+            let mut q = common::random_q(chain, &mut rng);
             for _ in 0..50 {
                 if exact.is_valid(&q) {
                     break;
                 }
-                q = random_q(chain, &mut rng);
+                q = common::random_q(chain, &mut rng);
             }
             q
         };
         let b = if i % 10 == 9 {
-            random_q(chain, &mut rng)
+            common::random_q(chain, &mut rng)
         } else {
             let d = random_offset(chain.dof(), 0.5, &mut rng);
             step_within_limits(chain, &a, &d)
@@ -452,7 +439,7 @@ fn planned_paths_pass_the_exact_recheck_at_the_planning_resolution() {
         tuck
     } else {
         loop {
-            let q = random_q(&chain, &mut rng);
+            let q = common::random_q(&chain, &mut rng);
             if confirmed.is_valid(&q) {
                 break q;
             }
@@ -461,7 +448,7 @@ fn planned_paths_pass_the_exact_recheck_at_the_planning_resolution() {
     let mut solved = 0;
     for k in 0..4u64 {
         let goal = loop {
-            let q = random_q(&chain, &mut rng);
+            let q = common::random_q(&chain, &mut rng);
             if confirmed.is_valid(&q) {
                 break q;
             }
