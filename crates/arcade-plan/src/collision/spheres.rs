@@ -493,6 +493,48 @@ pub fn cover_mesh(
     scale: [f64; 3],
     options: &SphereOptions,
 ) -> Result<ShapeCover, SphereError> {
+    let (mut cover, points) = mesh_box_cover(link, vertices, scale, options)?;
+    if let Some(hull) = ConvexPolyhedron::from_convex_hull(&points) {
+        keep_meeting(&mut cover, &hull, true);
+    }
+    Ok(cover)
+}
+
+/// Covers a mesh read from its file the way the exact checker sees it: a
+/// closed mesh that fills less than 90 % of its hull by the spheres of the
+/// box cover that meet its triangle surface (the exact checker tests such a
+/// mesh as a surface), any other by those that meet its hull
+/// ([`cover_mesh`]). Every point of the surface lies in a grid cell whose
+/// sphere then meets the surface, so the kept spheres cover it.
+pub fn cover_mesh_file(
+    link: &str,
+    mesh: &TriangleMesh,
+    scale: [f64; 3],
+    options: &SphereOptions,
+) -> Result<ShapeCover, SphereError> {
+    let (mut cover, points) = mesh_box_cover(link, &mesh.vertices, scale, options)?;
+    let Some(hull) = ConvexPolyhedron::from_convex_hull(&points) else {
+        return Ok(cover);
+    };
+    let hull_volume = hull.mass_properties(1.0).mass();
+    let surface = super::exact::closed_mesh_volume(&points, &mesh.triangles)
+        .filter(|&v| v < super::exact::NON_CONVEX_FILL * hull_volume)
+        .and_then(|_| TriMesh::new(points, mesh.triangles.clone()).ok());
+    match surface {
+        Some(surface) => keep_meeting(&mut cover, &surface, false),
+        None => keep_meeting(&mut cover, &hull, true),
+    }
+    Ok(cover)
+}
+
+/// The grid cover of the box spanned by the scaled `vertices`, and those
+/// vertices as parry points.
+fn mesh_box_cover(
+    link: &str,
+    vertices: &[[f64; 3]],
+    scale: [f64; 3],
+    options: &SphereOptions,
+) -> Result<(ShapeCover, Vec<Vector>), SphereError> {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for v in vertices {
@@ -514,49 +556,10 @@ pub fn cover_mesh(
             reason: "mesh without vertices".to_owned(),
         });
     }
-    let c = [
-        0.5 * (lo[0] + hi[0]),
-        0.5 * (lo[1] + hi[1]),
-        0.5 * (lo[2] + hi[2]),
-    ];
-    let h = [
-        0.5 * (hi[0] - lo[0]),
-        0.5 * (hi[1] - lo[1]),
-        0.5 * (hi[2] - lo[2]),
-    ];
-    let mut cover = cover_box(link, c, h, options)?;
-    let points = scaled_points(vertices, scale);
-    if let Some(hull) = ConvexPolyhedron::from_convex_hull(&points) {
-        keep_meeting(&mut cover, &hull, true);
-    }
-    Ok(cover)
-}
-
-/// Covers a mesh read from its file the way the exact checker sees it: a
-/// closed mesh that fills less than 90 % of its hull by the spheres of the
-/// box cover that meet its triangle surface (the exact checker tests such a
-/// mesh as a surface), any other by those that meet its hull
-/// ([`cover_mesh`]). Every point of the surface lies in a grid cell whose
-/// sphere then meets the surface, so the kept spheres cover it.
-pub fn cover_mesh_file(
-    link: &str,
-    mesh: &TriangleMesh,
-    scale: [f64; 3],
-    options: &SphereOptions,
-) -> Result<ShapeCover, SphereError> {
-    let mut cover = cover_mesh(link, &mesh.vertices, scale, options)?;
-    let points = scaled_points(&mesh.vertices, scale);
-    let Some(hull) = ConvexPolyhedron::from_convex_hull(&points) else {
-        return Ok(cover);
-    };
-    let hull_volume = hull.mass_properties(1.0).mass();
-    if let Some(v) = super::exact::closed_mesh_volume(&points, &mesh.triangles)
-        && v < super::exact::NON_CONVEX_FILL * hull_volume
-        && let Ok(surface) = TriMesh::new(points, mesh.triangles.clone())
-    {
-        keep_meeting(&mut cover, &surface, false);
-    }
-    Ok(cover)
+    let c = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
+    let h = [0, 1, 2].map(|k| 0.5 * (hi[k] - lo[k]));
+    let cover = cover_box(link, c, h, options)?;
+    Ok((cover, scaled_points(vertices, scale)))
 }
 
 fn scaled_points(vertices: &[[f64; 3]], scale: [f64; 3]) -> Vec<Vector> {
