@@ -2,6 +2,9 @@
 with the official ROS 2 MCAP reader, and their bad-input handling."""
 
 import json
+import os
+import pathlib
+import struct
 import subprocess
 
 import pytest
@@ -185,3 +188,54 @@ def test_generate_from_a_demo_in_collision_is_a_clear_error(cli, demo, tmp_path)
     assert r.returncode == 2
     assert "in collision" in r.stderr and "wall" in r.stderr
     assert not out.exists()
+
+
+def write_box_stl(path, size):
+    """A closed box as binary STL (12 triangles), centred on the origin."""
+    hx, hy, hz = (s / 2 for s in size)
+    v = [(x, y, z) for x in (-hx, hx) for y in (-hy, hy) for z in (-hz, hz)]
+    faces = [(0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1),
+             (2, 3, 7), (2, 7, 6), (0, 2, 6), (0, 6, 4), (1, 5, 7), (1, 7, 3)]
+    out = bytearray(b"box".ljust(80, b" ") + struct.pack("<I", len(faces)))
+    for f in faces:
+        out += struct.pack("<3f", 0, 0, 0)
+        for i in f:
+            out += struct.pack("<3f", *v[i])
+        out += b"\0\0"
+    path.write_bytes(bytes(out))
+
+
+def test_generate_resolves_package_meshes_with_package_dir(cli, demo, tmp_path):
+    """A URDF whose gripper collides as a package:// STL mesh: --package-dir finds it; without it
+    the error is one line naming the mesh, and no output is written."""
+    root = pathlib.Path(__file__).resolve().parents[1]
+    urdf = (root / "crates/arcade-core/assets/fetch.urdf").read_text()
+    box = '<geometry><box size="0.124 0.1282 0.0816"/></geometry>\n    </collision>'
+    assert urdf.count(box) == 1
+    mesh = '<geometry><mesh filename="package://grip_pkg/meshes/gripper.stl"/></geometry>\n    </collision>'
+    mesh_urdf = tmp_path / "fetch_mesh.urdf"
+    mesh_urdf.write_text(urdf.replace(box, mesh))
+    (tmp_path / "pkgs/grip_pkg/meshes").mkdir(parents=True)
+    write_box_stl(tmp_path / "pkgs/grip_pkg/meshes/gripper.stl", (0.124, 0.1282, 0.0816))
+    env = {k: v for k, v in os.environ.items() if k != "ROS_PACKAGE_PATH"}
+
+    out = tmp_path / "cand.mcap"
+    args = ["generate", demo, "-n", "2", "--seed", "3", "--urdf", mesh_urdf, "-o", out]
+    r = run(cli, *args, env=env)
+    assert r.returncode == 2, r.stderr
+    errors = [line for line in r.stderr.splitlines() if line.startswith("error")]
+    assert len(errors) == 1 and "package://grip_pkg/meshes/gripper.stl" in errors[0], r.stderr
+    assert "panicked" not in r.stderr
+    assert not out.exists()
+
+    r = run(cli, *args, "--package-dir", tmp_path / "pkgs", env=env)
+    assert r.returncode == 0, r.stderr
+    eps = episodes(out)
+    assert len(eps) >= 2 and eps[0]["role"] == "original"
+    # NAME=DIR maps one package directly.
+    out2 = tmp_path / "cand2.mcap"
+    r = run(cli, *args[:-1], out2, "--package-dir", f"grip_pkg={tmp_path / 'pkgs/grip_pkg'}", env=env)
+    assert r.returncode == 0, r.stderr
+    a = [list(m.ros_msg.position) for m in read_ros2_messages(str(out), topics=["/joint_states"])]
+    b = [list(m.ros_msg.position) for m in read_ros2_messages(str(out2), topics=["/joint_states"])]
+    assert a == b

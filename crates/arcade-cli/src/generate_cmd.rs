@@ -32,6 +32,10 @@ pub struct GenerateArgs {
     /// URDF instead of the one in the demo file.
     #[arg(long)]
     pub urdf: Option<PathBuf>,
+    /// A directory that holds ROS packages, for the URDF's `package://` mesh
+    /// URIs (repeatable; NAME=DIR maps one package; ROS_PACKAGE_PATH is searched too).
+    #[arg(long = "package-dir", value_name = "DIR|NAME=DIR")]
+    pub package_dirs: Vec<String>,
     /// Shortest waypoint interval j (steps).
     #[arg(long, default_value_t = 10)]
     pub min_gap: usize,
@@ -48,7 +52,12 @@ pub fn run(args: &GenerateArgs) -> Result<()> {
     if args.count == 0 {
         anyhow::bail!("-n must be at least 1");
     }
-    let ctx = DemoContext::from_file(&args.demo, args.episode, args.urdf.as_deref())?;
+    let ctx = DemoContext::from_file_with(
+        &args.demo,
+        args.episode,
+        args.urdf.as_deref(),
+        &crate::robot_cmd::load_options(&args.package_dirs),
+    )?;
     let task = ctx.task();
     let (scene, scene_desc) = load_scene(args.scene.as_deref(), task.as_deref())?;
     let options = GenerateOptions {

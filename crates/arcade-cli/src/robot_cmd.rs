@@ -57,8 +57,9 @@ fn finite_or_null(v: f64) -> Value {
     if v.is_finite() { json!(v) } else { Value::Null }
 }
 
-/// Loads the robot that `--urdf` and `--package-dir` name.
-pub fn load_robot(urdf: Option<&PathBuf>, package_dirs: &[String]) -> Result<Robot> {
+/// The load options of `--package-dir` values (`DIR` or `NAME=DIR`;
+/// `ROS_PACKAGE_PATH` is searched after them).
+pub fn load_options(package_dirs: &[String]) -> LoadOptions {
     let mut packages = PackageResolver::new();
     for d in package_dirs {
         packages = match d.split_once('=') {
@@ -66,9 +67,14 @@ pub fn load_robot(urdf: Option<&PathBuf>, package_dirs: &[String]) -> Result<Rob
             None => packages.with_search_dir(d),
         };
     }
+    LoadOptions { packages }
+}
+
+/// Loads the robot that `--urdf` and `--package-dir` name.
+pub fn load_robot(urdf: Option<&PathBuf>, package_dirs: &[String]) -> Result<Robot> {
     Ok(arcade_core::fetch::load_robot(
         urdf.map(PathBuf::as_path),
-        &LoadOptions { packages },
+        &load_options(package_dirs),
     )?)
 }
 

@@ -19,6 +19,10 @@ pub struct ScaleArgs {
     /// The demonstration (default: the built-in demo of --task).
     #[arg(long)]
     pub demo: Option<PathBuf>,
+    /// A directory that holds ROS packages, for `package://` mesh URIs of the
+    /// demo file's URDF (repeatable; NAME=DIR maps one package; ROS_PACKAGE_PATH is searched too).
+    #[arg(long = "package-dir", value_name = "DIR|NAME=DIR")]
+    pub package_dirs: Vec<String>,
     /// The accepted set (e.g. from `arcade-cli review`); default: candidates
     /// 0..--review-count judged by the rule-based reviewer.
     #[arg(long)]
@@ -84,7 +88,12 @@ pub fn run(args: &ScaleArgs) -> Result<()> {
             .context("--threads")?;
     }
     let ctx = match &args.demo {
-        Some(p) => DemoContext::from_file(p, 0, None)?,
+        Some(p) => DemoContext::from_file_with(
+            p,
+            0,
+            None,
+            &crate::robot_cmd::load_options(&args.package_dirs),
+        )?,
         None => DemoContext::builtin(&args.task, &args.source, args.seed)?,
     };
     eprintln!("demo: {} ({} steps)", ctx.origin, ctx.demo.len());

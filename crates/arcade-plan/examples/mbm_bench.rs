@@ -29,7 +29,10 @@
 //! - `--resolution RAD` (default: the planning validator's motion resolution, i.e.
 //!   `--planning-resolution`, or the fast checker's edge resolution with `--validator fast`):
 //!   the exact re-validation's joint step.
-//! - `--validator confirmed|fast|exact` (default confirmed): what the planner checks with;
+//! - `--validator auto|confirmed|fast|exact` (default auto): what the planner checks with:
+//!   `auto` is `World::planning_validator` (spheres first or the exact checker alone,
+//!   whichever its timing finds faster in that world; same answers), `confirmed` always the
+//!   spheres first, `exact` the exact checker alone, `fast` the spheres alone;
 //!   `--fast-resolution RAD`: the fast checker's own edge resolution (used by `--validator fast`);
 //!   `--kernel scalar|portable|avx2|avx512`: the fast checker's kernel for motions and batches
 //!   (default: the widest this CPU runs; answers are the same for every kernel).
@@ -115,7 +118,7 @@ fn parse_args() -> Result<Args, BoxError> {
         tabletop: 100,
         rates: true,
         json: None,
-        validator: "confirmed".into(),
+        validator: "auto".into(),
         fast_resolution: None,
         kernel: None,
     };
@@ -141,8 +144,8 @@ fn parse_args() -> Result<Args, BoxError> {
             "--json" => a.json = Some(value()?.into()),
             "--validator" => {
                 a.validator = value()?;
-                if !["confirmed", "fast", "exact"].contains(&a.validator.as_str()) {
-                    return Err("--validator is confirmed, fast or exact".into());
+                if !["auto", "confirmed", "fast", "exact"].contains(&a.validator.as_str()) {
+                    return Err("--validator is auto, confirmed, fast or exact".into());
                 }
             }
             "--kernel" => {
@@ -168,7 +171,7 @@ fn parse_args() -> Result<Args, BoxError> {
                 println!(
                     "mbm_bench [--mbm-dir DIR] [--sets a,b] [--limit N] [--urdf FILE] [--package-dir DIR] \
                      [--srdf FILE] [--time-limit-ms MS] [--seed S] [--planning-resolution RAD] \
-                     [--resolution RAD] [--validator confirmed|fast|exact] [--fast-resolution RAD] \
+                     [--resolution RAD] [--validator auto|confirmed|fast|exact] [--fast-resolution RAD] \
                      [--kernel scalar|portable|avx2|avx512] \
                      [--tabletop N] [--no-rates] [--json FILE]\n\
                      --planning-resolution: motion-check joint step of the confirmed/exact validator \
@@ -248,6 +251,9 @@ struct Problem {
 /// What happened to one problem.
 struct Outcome {
     status: String,
+    /// Whether the planning validator asked the spheres first, and how long choosing took.
+    spheres_first: bool,
+    choice_s: f64,
     plan_s: Option<f64>,
     shortcut_s: Option<f64>,
     waypoints: usize,
@@ -502,12 +508,18 @@ fn plan_one(
     let chain: KinematicChain =
         arcade_core::group::load_group(robot, &p.group, Some(&p.tip), &held)?;
     let world = make_world(robot, &chain, &p.scene, acm, &args.checkers())?;
-    let confirmed = world.planning_validator();
+    let t_choice = Instant::now();
+    let confirmed = match args.validator.as_str() {
+        "auto" => world.planning_validator(),
+        _ => world.validator(true),
+    };
+    let choice_s = t_choice.elapsed().as_secs_f64();
     let validator: &dyn StateValidator = match args.validator.as_str() {
         "fast" => &world.fast,
         "exact" => &world.exact,
         _ => &confirmed,
     };
+    let spheres_first = confirmed.spheres_first();
     let planner = match planners.entry((p.group.clone(), p.tip.clone())) {
         std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
         std::collections::hash_map::Entry::Vacant(e) => {
@@ -540,6 +552,8 @@ fn plan_one(
             };
             return Ok(Outcome {
                 status: status.into(),
+                spheres_first,
+                choice_s,
                 plan_s: None,
                 shortcut_s: None,
                 waypoints: 0,
@@ -595,6 +609,8 @@ fn plan_one(
     };
     Ok(Outcome {
         status: "solved".into(),
+        spheres_first,
+        choice_s,
         plan_s: Some(plan_s),
         shortcut_s: Some(shortcut_s),
         waypoints: path.len(),
@@ -836,6 +852,7 @@ fn problem_json(p: &Problem, o: &Outcome, chain_names: &[String]) -> Value {
         "start": p.start,
         "goal": p.goal,
         "status": o.status,
+        "spheres_first": o.spheres_first,
         "plan_s": o.plan_s,
         "shortcut_s": o.shortcut_s,
         "waypoints": o.waypoints,
@@ -940,6 +957,17 @@ fn run() -> Result<(), BoxError> {
             outcomes.push(o);
         }
         summarize(problems, &outcomes);
+        if args.validator == "auto" {
+            let mut choice: Vec<f64> = outcomes.iter().map(|o| o.choice_s).collect();
+            choice.sort_by(f64::total_cmp);
+            println!(
+                "\nauto validator: spheres first in {} of {} worlds, the exact checker alone in the \
+                 others; timing the choice took {} (median, per world, not in the plan times)",
+                outcomes.iter().filter(|o| o.spheres_first).count(),
+                outcomes.len(),
+                fmt_time(percentile(&choice, 0.5))
+            );
+        }
         report.insert((*key).into(), Value::Array(rows));
     }
     if args.rates {

@@ -56,10 +56,21 @@ impl DemoContext {
     /// `/robot_description`, else the embedded Fetch; the group and held joints
     /// as the file records them.
     pub fn from_file(path: &Path, episode: usize, urdf: Option<&Path>) -> Result<Self> {
+        Self::from_file_with(path, episode, urdf, &LoadOptions::default())
+    }
+
+    /// [`DemoContext::from_file`] with the robot's load options (where
+    /// `package://` mesh URIs of `urdf` or of the file's URDF are looked up).
+    pub fn from_file_with(
+        path: &Path,
+        episode: usize,
+        urdf: Option<&Path>,
+        load: &LoadOptions,
+    ) -> Result<Self> {
         let mut reader = DatasetReader::open(path)?;
         let meta = reader.meta().clone();
         let robot = match (urdf, reader.urdf()) {
-            (Some(u), _) => arcade_core::fetch::load_robot(Some(u), &LoadOptions::default())?,
+            (Some(u), _) => arcade_core::fetch::load_robot(Some(u), load)?,
             (None, Some(text)) if text == arcade_core::fetch::FETCH_URDF => {
                 arcade_core::fetch::fetch()?
             }
@@ -68,7 +79,7 @@ impl DemoContext {
                     text,
                     &format!("{} (/robot_description)", path.display()),
                     path.parent(),
-                    &LoadOptions::default(),
+                    load,
                 )?;
                 if arcade_core::fetch::is_fetch_like(&r) {
                     arcade_core::fetch::apply_fetch_acceleration_limits(&mut r)?;

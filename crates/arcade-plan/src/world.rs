@@ -7,8 +7,13 @@
 //! the embedded Fetch's for the embedded robot, otherwise computed by sampling
 //! ([`AllowedCollisionMatrix::compute`]) unless one is given (an SRDF).
 
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
 use arcade_core::scene::Scene;
 use arcade_core::{KinematicChain, Robot};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 use crate::collision::fast::{FastChecker, FastOptions};
 use crate::collision::spheres::{SphereModel, SphereOptions};
@@ -24,6 +29,9 @@ pub struct World {
     pub fast: FastChecker,
     /// The scene the checkers see (task objects removed).
     pub planning_scene: Scene,
+    /// Whether [`World::planning_validator`] asks the spheres first (chosen
+    /// on first use, see there).
+    spheres_first: OnceLock<bool>,
 }
 
 impl World {
@@ -79,6 +87,7 @@ impl World {
             exact,
             fast,
             planning_scene,
+            spheres_first: OnceLock::new(),
         })
     }
 
@@ -89,12 +98,115 @@ impl World {
     /// [`DEFAULT_MOTION_RESOLUTION_RAD`](crate::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD),
     /// 0.01 rad), the resolution the generator
     /// re-validates paths at.
+    ///
+    /// Whether the fast checker is asked first is decided on the first call,
+    /// by timing both ways on a few motions of this world (see
+    /// [`World::spheres_pay_off`]): near Fetch's torso (the MotionBenchMaker
+    /// problems, group `arm_with_torso`) the spheres flag so many points that
+    /// asking the exact checker alone is about twice as fast; over a table
+    /// with the `arm` group the spheres are about ten times faster. Both ways
+    /// give the same answer for every configuration and motion (see
+    /// [`Confirmed`]), so the choice changes the time only, never a plan.
     pub fn planning_validator(&self) -> Confirmed<'_> {
+        let spheres = *self.spheres_first.get_or_init(|| self.spheres_pay_off());
+        self.validator(spheres)
+    }
+
+    /// The planning validator with the fast checker always asked first
+    /// (`spheres`) or never (the exact checker alone, at the same resolution).
+    pub fn validator(&self, spheres: bool) -> Confirmed<'_> {
         Confirmed {
             fast: &self.fast,
             exact: &self.exact,
             resolution_rad: self.exact.motion_resolution_rad(),
+            spheres,
         }
+    }
+
+    /// Whether motion checks are faster with the spheres first than with the
+    /// exact checker alone, timed (best of two) on 12 motions of 0.5 rad
+    /// (RRT-Connect's step) from collision-free configurations drawn with a
+    /// fixed seed. True when fewer than 4 such configurations turn up in 200
+    /// draws. Takes a few milliseconds in a release build.
+    pub fn spheres_pay_off(&self) -> bool {
+        let edges = self.calibration_edges(12, 200);
+        if edges.len() < 4 {
+            return true;
+        }
+        let time = |v: &Confirmed<'_>| {
+            let t = Instant::now();
+            let valid = edges
+                .iter()
+                .filter(|(a, b)| v.is_motion_valid(a, b))
+                .count();
+            std::hint::black_box(valid);
+            t.elapsed()
+        };
+        let (spheres, exact) = (self.validator(true), self.validator(false));
+        let (mut ts, mut te) = (Duration::MAX, Duration::MAX);
+        for _ in 0..2 {
+            ts = ts.min(time(&spheres));
+            te = te.min(time(&exact));
+        }
+        tracing::debug!(
+            spheres_us = ts.as_secs_f64() * 1e6,
+            exact_us = te.as_secs_f64() * 1e6,
+            "planning validator timed"
+        );
+        ts <= te
+    }
+
+    /// Up to `count` motions of 0.5 rad (joint-space length) from
+    /// collision-free configurations, in `tries` seeded draws within the
+    /// joint limits (continuous joints within +-pi).
+    fn calibration_edges(&self, count: usize, tries: usize) -> Vec<(Vec<f64>, Vec<f64>)> {
+        let joints = self.exact.chain().joints();
+        let bounds: Vec<(f64, f64)> = joints
+            .iter()
+            .map(|j| {
+                let lo = if j.limits.lower.is_finite() {
+                    j.limits.lower
+                } else {
+                    -std::f64::consts::PI
+                };
+                let hi = if j.limits.upper.is_finite() {
+                    j.limits.upper
+                } else {
+                    std::f64::consts::PI
+                };
+                (lo, hi.max(lo))
+            })
+            .collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(0x0ca1_1b7a);
+        let mut edges = Vec::new();
+        for _ in 0..tries {
+            if edges.len() >= count {
+                break;
+            }
+            let a: Vec<f64> = bounds
+                .iter()
+                .map(|&(lo, hi)| {
+                    if hi > lo {
+                        rng.random_range(lo..=hi)
+                    } else {
+                        lo
+                    }
+                })
+                .collect();
+            if !self.exact.is_valid(&a) {
+                continue;
+            }
+            let dir: Vec<f64> = bounds.iter().map(|_| rng.random_range(-1.0..1.0)).collect();
+            let norm = dir.iter().map(|d| d * d).sum::<f64>().sqrt().max(1e-9);
+            let b: Vec<f64> = a
+                .iter()
+                .zip(&dir)
+                .zip(&bounds)
+                .map(|((x, d), &(lo, hi))| (x + 0.5 * d / norm).clamp(lo, hi))
+                .collect();
+            edges.push((a, b));
+        }
+        edges
     }
 
     /// Why `q` is in collision, or `None` when both checkers find it free:
@@ -115,7 +227,10 @@ impl World {
 }
 
 /// The planning validator: the fast sphere checker, with the exact checker
-/// deciding every configuration the spheres flag.
+/// deciding every configuration the spheres flag; or, where that is slower
+/// ([`World::planning_validator`] times both), the exact checker alone on
+/// the same points ([`Confirmed::spheres_first`] false), with the same
+/// answers. The rest of this description is of the spheres-first way.
 ///
 /// The sphere model covers every link with some margin, so near a surface
 /// (the gripper a few centimetres above the table, which is where table-top
@@ -147,6 +262,9 @@ pub struct Confirmed<'a> {
     fast: &'a FastChecker,
     exact: &'a ExactChecker,
     resolution_rad: f64,
+    /// Whether the fast checker is asked first (false: the exact checker
+    /// alone tests every point, with the same answers).
+    spheres: bool,
 }
 
 impl<'a> Confirmed<'a> {
@@ -175,7 +293,13 @@ impl<'a> Confirmed<'a> {
             fast,
             exact,
             resolution_rad,
+            spheres: true,
         })
+    }
+
+    /// Whether the fast checker is asked first (see [`World::planning_validator`]).
+    pub fn spheres_first(&self) -> bool {
+        self.spheres
     }
 
     /// The joint-space resolution of motion checks (rad, or m for prismatic
@@ -201,16 +325,20 @@ impl StateValidator for Confirmed<'_> {
     }
 
     fn is_valid(&self, q: &[f64]) -> bool {
-        self.exact.within_limits(q) && (self.fast.is_valid(q) || self.exact.is_valid(q))
+        self.exact.within_limits(q)
+            && ((self.spheres && self.fast.is_valid(q)) || self.exact.is_valid(q))
     }
 
     fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
         let exact = self.exact;
-        exact.within_limits(a)
-            && exact.within_limits(b)
-            && self
-                .fast
-                .is_motion_valid_confirmed(a, b, self.resolution_rad, &mut |q| exact.is_valid(q))
+        if !(exact.within_limits(a) && exact.within_limits(b)) {
+            return false;
+        }
+        if !self.spheres {
+            return exact.segment_valid(a, b, self.resolution_rad);
+        }
+        self.fast
+            .is_motion_valid_confirmed(a, b, self.resolution_rad, &mut |q| exact.is_valid(q))
     }
 
     fn motion_resolution(&self) -> Option<f64> {

@@ -147,7 +147,7 @@ fn a_world_of_a_mesh_robot_plans_with_a_conservative_fast_checker() {
             Some(AllowedCollisionMatrix::new()),
         )
         .unwrap();
-        let confirmed = world.planning_validator();
+        let confirmed = world.validator(true);
         for _ in 0..200 {
             let q = [rng.random_range(-3.0..3.0)];
             let exact = world.exact.is_valid(&q);

@@ -295,7 +295,7 @@ fn grazing_segments_give_the_same_answer_in_both_directions() {
     let chain = arm(&robot);
     let scene = Scene::embedded("pick_and_place").unwrap();
     let world = World::new(&robot, &chain, &scene, None).unwrap();
-    let confirmed = world.planning_validator();
+    let confirmed = world.validator(true);
     let exact = &world.exact;
     let fast = &world.fast;
     let res = exact.motion_resolution_rad();
@@ -339,10 +339,21 @@ fn agreement(
     edges: usize,
     seed: u64,
 ) -> (usize, usize, usize) {
-    let confirmed = world.planning_validator();
+    // The spheres first, whatever `planning_validator` would choose; the
+    // exact checker alone must answer the same.
+    let confirmed = world.validator(true);
+    let exact_alone = world.validator(false);
+    assert!(confirmed.spheres_first() && !exact_alone.spheres_first());
+    let chosen = world.planning_validator().spheres_first();
+    assert_eq!(
+        world.planning_validator().spheres_first(),
+        chosen,
+        "the choice is kept"
+    );
     let res = confirmed.resolution_rad();
     assert_eq!(res, DEFAULT_MOTION_RESOLUTION_RAD);
     assert_eq!(confirmed.motion_resolution(), Some(res));
+    assert_eq!(exact_alone.motion_resolution(), Some(res));
     let exact: &ExactChecker = &world.exact;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut accepted, mut rejected, mut via_exact) = (0, 0, 0);
@@ -373,6 +384,18 @@ fn agreement(
             "{label}: edge {i}: the planning validator says {ok}, the exact re-check {reference:?}"
         );
         assert_eq!(ok, confirmed.is_motion_valid(&b, &a), "{label}: edge {i}");
+        assert_eq!(
+            ok,
+            exact_alone.is_motion_valid(&a, &b),
+            "{label}: edge {i}, exact alone"
+        );
+        for q in [&a, &b] {
+            assert_eq!(
+                confirmed.is_valid(q),
+                exact_alone.is_valid(q),
+                "{label}: edge {i}, end {q:?}"
+            );
+        }
         if ok {
             accepted += 1;
             let spheres_alone = world

@@ -3,7 +3,8 @@
 //!
 //! - **Robot geometry**: each link's `<collision>` shapes (boxes, cylinders,
 //!   capsules, spheres as they are; meshes as the convex hull of their STL
-//!   file, scaled). A closed mesh that fills less than 90 % of its hull (not
+//!   file, scaled, as a [`ClimbingHull`]: parry's polyhedron with a
+//!   hill-climbing support function, see [`super::hull`]). A closed mesh that fills less than 90 % of its hull (not
 //!   convex, such as Fetch's official torso and base meshes) keeps its
 //!   triangle surface instead, as MoveIt does, so that the hull does not
 //!   cover its concave parts. A link whose mesh cannot be resolved or read is
@@ -22,8 +23,10 @@
 //!   link and a scene object by name) plus the scene's `allowed_collisions`.
 //! - A pair collides when parry's intersection test says the shapes
 //!   intersect (touching counts); one bounding sphere per link and per object
-//!   is tested first, then, per pair of shapes, their bounding spheres and
-//!   each one's sphere against the other where that is a box (closed form;
+//!   is tested first, then, per pair of shapes, their bounding spheres,
+//!   each one's sphere against the other where that is a box, and a
+//!   triangle surface's convex hull before its triangles (closed form or one
+//!   GJK test;
 //!   every cull with 1 um of slack so that round-off never skips a pair
 //!   parry would find touching, as a test at bisected contacts checks). These culls only skip parry's test where it would say
 //!   "apart": answers are parry's. They matter in `scale`, where the exact
@@ -46,6 +49,7 @@ use parry3d_f64::query::{contact, intersection_test};
 use parry3d_f64::shape::SharedShape;
 
 use super::acm::AllowedCollisionMatrix;
+use super::hull::ClimbingHull;
 use super::{CollisionError, EdgePoints, MAX_EDGE_STEPS};
 use crate::validity::StateValidator;
 
@@ -79,12 +83,21 @@ pub(crate) struct Body {
     parts: Vec<(Pose, SharedShape)>,
     /// Bounding sphere of each part, in the body frame.
     part_spheres: Vec<BoundingSphere>,
+    /// The convex hull of a part that is a triangle surface (same frame):
+    /// when it is apart from the other part, so are the triangles.
+    part_hulls: Vec<Option<SharedShape>>,
     /// Bounding sphere in the body frame.
     sphere: BoundingSphere,
 }
 
+/// One shape of a body: its pose in the body frame, the shape, and its
+/// convex hull when it is a triangle surface (see [`Body`]).
+type Part = (Pose, SharedShape, Option<SharedShape>);
+
 impl Body {
-    fn new(name: String, link: usize, parts: Vec<(Pose, SharedShape)>) -> Option<Self> {
+    fn new(name: String, link: usize, parts: Vec<Part>) -> Option<Self> {
+        let (parts, part_hulls): (Vec<(Pose, SharedShape)>, Vec<Option<SharedShape>>) =
+            parts.into_iter().map(|(p, s, h)| ((p, s), h)).unzip();
         let part_spheres: Vec<BoundingSphere> = parts
             .iter()
             .map(|(p, s)| s.compute_bounding_sphere(p))
@@ -99,6 +112,7 @@ impl Body {
             link,
             parts,
             part_spheres,
+            part_hulls,
             sphere,
         })
     }
@@ -130,13 +144,13 @@ fn link_shape(
     link: &str,
     origin: &Transform,
     geometry: &Geometry,
-) -> Result<(Pose, SharedShape), CollisionError> {
+) -> Result<Vec<Part>, CollisionError> {
     let bad = |reason: String| CollisionError::Geometry {
         name: link.to_owned(),
         reason,
     };
     let pose = to_pose(origin);
-    Ok(match geometry {
+    let (pose, shape) = match geometry {
         Geometry::Box { size } => {
             if !size.iter().all(|&s| positive(s)) {
                 return Err(bad(format!("box size {size:?} must be positive")));
@@ -192,31 +206,49 @@ fn link_shape(
                 .iter()
                 .map(|v| Vector::new(v[0] * scale[0], v[1] * scale[1], v[2] * scale[2]))
                 .collect();
-            let hull = SharedShape::convex_hull(&points).ok_or_else(|| {
+            let hull = ClimbingHull::from_points(&points).ok_or_else(|| {
                 bad(format!(
                     "the convex hull of mesh '{}' is degenerate (flat or a point)",
                     path.display()
                 ))
             })?;
-            let hull_volume = hull.mass_properties(1.0).mass();
+            let hull_volume = parry3d_f64::shape::Shape::mass_properties(&hull, 1.0).mass();
+            let hull = SharedShape(std::sync::Arc::new(hull));
             match closed_mesh_volume(&points, &mesh.triangles) {
                 // A closed mesh that fills clearly less than its hull is
                 // not convex: keep its surface (as MoveIt does) instead of
                 // a hull that would cover its concave parts.
                 Some(v) if v < NON_CONVEX_FILL * hull_volume => {
-                    let surface = SharedShape::trimesh(points, mesh.triangles.clone())
+                    let (surface, hull) = surface_part(points, &mesh.triangles)
                         .map_err(|e| bad(format!("invalid mesh '{}': {e}", path.display())))?;
                     tracing::debug!(
                         link,
                         fill = v / hull_volume,
                         "non-convex collision mesh kept as a triangle surface"
                     );
-                    (pose, surface)
+                    return Ok(vec![(pose, surface, hull)]);
                 }
                 _ => (pose, hull),
             }
         }
-    })
+    };
+    Ok(vec![(pose, shape, None)])
+}
+
+/// A triangle surface as a parry triangle mesh, with the convex hull of its
+/// vertices (`None` when they are flat) as a cull: a shape apart from the
+/// hull is apart from every triangle, and one GJK test on the hull (a
+/// [`ClimbingHull`]) is cheaper than parry's traversal of the mesh, which
+/// tests every triangle whose box meets the other shape's box (on Fetch's
+/// torso, most of the arm's links are inside its bounding sphere but away
+/// from its hull).
+fn surface_part(
+    points: Vec<Vector>,
+    triangles: &[[u32; 3]],
+) -> Result<(SharedShape, Option<SharedShape>), String> {
+    let hull = ClimbingHull::from_points(&points).map(|h| SharedShape(std::sync::Arc::new(h)));
+    let mesh = SharedShape::trimesh(points, triangles.to_vec()).map_err(|e| e.to_string())?;
+    Ok((mesh, hull))
 }
 
 /// A closed mesh whose volume is below this fraction of its convex hull's
@@ -298,12 +330,13 @@ fn object_shape(obj: &arcade_core::scene::SceneObject) -> Result<Body, Collision
                 .iter()
                 .map(|v| Vector::new(v[0], v[1], v[2]))
                 .collect();
-            let mesh = SharedShape::trimesh(points, triangles.clone())
+            let (mesh, hull) = surface_part(points, triangles)
                 .map_err(|e| bad(format!("invalid triangle mesh: {e}")))?;
-            (pose, mesh)
+            return Body::new(obj.name.clone(), usize::MAX, vec![(pose, mesh, hull)])
+                .ok_or_else(|| bad("the object has no shape".into()));
         }
     };
-    Body::new(obj.name.clone(), usize::MAX, vec![part])
+    Body::new(obj.name.clone(), usize::MAX, vec![(part.0, part.1, None)])
         .ok_or_else(|| bad("the object has no shape".into()))
 }
 
@@ -316,10 +349,10 @@ fn parts_touch(a: &Body, pose_a: &Pose, b: &Body, pose_b: &Pose) -> bool {
     if ca.distance_squared(cb) > r * r {
         return false;
     }
-    for ((pa, sa), ba) in a.parts.iter().zip(&a.part_spheres) {
+    for (((pa, sa), ba), ha) in a.parts.iter().zip(&a.part_spheres).zip(&a.part_hulls) {
         let wa = *pose_a * *pa;
         let ca = pose_a.transform_point(ba.center);
-        for ((pb, sb), bb) in b.parts.iter().zip(&b.part_spheres) {
+        for (((pb, sb), bb), hb) in b.parts.iter().zip(&b.part_spheres).zip(&b.part_hulls) {
             // Cheap conservative culls first: the parts' bounding spheres,
             // then each one's sphere against the other where it is a box
             // (a table's bounding sphere is large; its box is not).
@@ -338,6 +371,16 @@ fn parts_touch(a: &Body, pose_a: &Pose, b: &Body, pose_b: &Pose) -> bool {
                 && !ball_reaches_cuboid(cb, bb.radius + CULL_SLACK_M, &wa, c.half_extents)
             {
                 continue;
+            }
+            // A triangle surface: its hull first.
+            if ha.is_some() || hb.is_some() {
+                let ca_shape = ha.as_ref().unwrap_or(sa);
+                let cb_shape = hb.as_ref().unwrap_or(sb);
+                if let Ok(hit) = intersection_test(&wa, ca_shape.as_ref(), &wb, cb_shape.as_ref())
+                    && !hit.intersecting
+                {
+                    continue;
+                }
             }
             // Unsupported shape pairs count as contact (conservative); the
             // shapes built here are all supported.
@@ -386,11 +429,10 @@ impl RobotGeometry {
     pub(crate) fn new(robot: &Robot) -> Result<Self, CollisionError> {
         let mut bodies = Vec::new();
         for (li, link) in robot.links.iter().enumerate() {
-            let parts = link
-                .collision
-                .iter()
-                .map(|s| link_shape(&link.name, &s.origin, &s.geometry))
-                .collect::<Result<Vec<_>, _>>()?;
+            let mut parts = Vec::new();
+            for s in &link.collision {
+                parts.extend(link_shape(&link.name, &s.origin, &s.geometry)?);
+            }
             if let Some(body) = Body::new(link.name.clone(), li, parts) {
                 bodies.push(body);
             }
@@ -862,6 +904,15 @@ impl ExactChecker {
         Ok(())
     }
 
+    /// Whether every point of the segment `a -> b` at `resolution_rad`
+    /// ([`EdgePoints`], both ends included) is valid: [`Self::check_path`]
+    /// of the two-point path, without building its report.
+    pub fn segment_valid(&self, a: &[f64], b: &[f64], resolution_rad: f64) -> bool {
+        a.len() == b.len()
+            && positive(resolution_rad)
+            && self.check_segment(a, b, resolution_rad, true).is_ok()
+    }
+
     /// Whether `q` has one finite value per joint of the group, each within
     /// its joint's limits (collisions are not checked).
     pub fn within_limits(&self, q: &[f64]) -> bool {
@@ -931,10 +982,72 @@ mod tests {
                     1 => SharedShape::cylinder(s(), s()),
                     _ => SharedShape::ball(s()),
                 };
-                (random_pose(rng, 0.2), shape)
+                (random_pose(rng, 0.2), shape, None)
             })
             .collect();
         Body::new("b".into(), 0, parts).unwrap()
+    }
+
+    /// A bumpy sheet folded over a box (a non-convex surface of 1 800 triangles).
+    fn bumpy_surface() -> (Vec<Vector>, Vec<[u32; 3]>) {
+        let n = 31u32;
+        let mut points = Vec::new();
+        let mut triangles = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                let (u, v) = (
+                    i as f64 / (n - 1) as f64 - 0.5,
+                    j as f64 / (n - 1) as f64 - 0.5,
+                );
+                let z = 0.04 * (9.0 * u).sin() * (7.0 * v).cos() - 0.3 * u * u;
+                points.push(Vector::new(0.6 * u, 0.6 * v, z));
+                if i + 1 < n && j + 1 < n {
+                    let k = i * n + j;
+                    triangles.push([k, k + n, k + 1]);
+                    triangles.push([k + 1, k + n, k + n + 1]);
+                }
+            }
+        }
+        (points, triangles)
+    }
+
+    #[test]
+    fn surface_hull_culls_never_change_an_answer() {
+        let (points, triangles) = bumpy_surface();
+        let (mesh, hull) = surface_part(points.clone(), &triangles).unwrap();
+        assert!(hull.is_some());
+        let surface = Body::new("surface".into(), 0, vec![(Pose::IDENTITY, mesh, hull)]).unwrap();
+        let whole = SharedShape::trimesh(points, triangles).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let (mut hits, mut misses) = (0, 0);
+        for k in 0..3000 {
+            let other = if k % 2 == 0 {
+                random_body(&mut rng)
+            } else {
+                let blob: Vec<Vector> = (0..200)
+                    .map(|_| {
+                        Vector::new(
+                            rng.random_range(-0.08..0.08),
+                            rng.random_range(-0.05..0.05),
+                            rng.random_range(-0.12..0.12),
+                        )
+                    })
+                    .collect();
+                let hull = SharedShape(std::sync::Arc::new(
+                    ClimbingHull::from_points(&blob).unwrap(),
+                ));
+                Body::new("blob".into(), 1, vec![(Pose::IDENTITY, hull, None)]).unwrap()
+            };
+            let pose = random_pose(&mut rng, 0.35);
+            let ours = parts_touch(&surface, &Pose::IDENTITY, &other, &pose);
+            let theirs = other.parts.iter().any(|(p, sh)| {
+                intersection_test(&Pose::IDENTITY, whole.as_ref(), &(pose * *p), sh.as_ref())
+                    .map_or(true, |h| h.intersecting)
+            });
+            assert_eq!(ours, theirs, "pose {k}");
+            if ours { hits += 1 } else { misses += 1 }
+        }
+        assert!(hits > 300 && misses > 300, "{hits} hits, {misses} misses");
     }
 
     /// The bounding-volume culls of `parts_touch` only ever skip pairs parry

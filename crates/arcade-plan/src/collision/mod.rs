@@ -9,6 +9,8 @@
 //!   by sampling as the MoveIt Setup Assistant does, or read from an SRDF.
 //! - [`fast`]: the fast sphere checker of the planner's inner loop;
 //!   [`spheres`]: the sphere model it uses.
+//! - [`hull`]: convex hulls of meshes with a hill-climbing support function
+//!   ([`hull::ClimbingHull`]), the exact checker's shape for convex meshes.
 //! - [`EdgePoints`]: the configurations every motion check tests on a
 //!   segment, shared by both checkers.
 //!
@@ -29,6 +31,7 @@
 pub mod acm;
 pub mod exact;
 pub mod fast;
+pub mod hull;
 pub mod spheres;
 use thiserror::Error;
 

@@ -1,9 +1,11 @@
-//! Fixtures shared by the integration tests of arcade-plan (each test binary uses some of them).
+//! Fixtures shared by the integration tests of arcade-plan (each test binary uses some of them)
+//! and by the `hull` benchmark.
 
 #![allow(dead_code)]
 
 use arcade_core::KinematicChain;
 use arcade_core::scene::TriangleMesh;
+use parry3d_f64::math::{Pose, Rotation, Vector};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
@@ -52,4 +54,41 @@ pub fn cube_at(c: [f64; 3], s: f64, first: u32) -> TriangleMesh {
         vertices: (0..8).map(v).collect(),
         triangles: t.iter().map(|t| t.map(|i| i + first)).collect(),
     }
+}
+
+/// `n` points on a random noisy ellipsoid (half-axes 3 to 20 cm): a convex blob whose hull has
+/// hundreds of vertices when `n` is in the thousands, like a robot link's collision mesh.
+pub fn blob(rng: &mut ChaCha8Rng, n: usize) -> Vec<Vector> {
+    let axes = Vector::new(
+        rng.random_range(0.03..0.2),
+        rng.random_range(0.03..0.2),
+        rng.random_range(0.03..0.2),
+    );
+    (0..n)
+        .map(|_| random_direction(rng) * axes * rng.random_range(0.9..1.0))
+        .collect()
+}
+
+/// A random unit vector (not uniform on the sphere; any direction can come up).
+pub fn random_direction(rng: &mut ChaCha8Rng) -> Vector {
+    Vector::new(
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-1.0..1.0),
+        rng.random_range(-1.0..1.0),
+    )
+    .normalize_or(Vector::X)
+}
+
+/// A random pose: translation in `[-spread, spread]^3`, rotation by up to 3 rad about a random axis.
+pub fn random_pose(rng: &mut ChaCha8Rng, spread: f64) -> Pose {
+    let t = Vector::new(
+        rng.random_range(-spread..spread),
+        rng.random_range(-spread..spread),
+        rng.random_range(-spread..spread),
+    );
+    let axis = random_direction(rng);
+    Pose::from_parts(
+        t,
+        Rotation::from_axis_angle(axis, rng.random_range(-3.0..3.0)),
+    )
 }
