@@ -8,8 +8,10 @@
 //! `DIR` holds one folder per problem set, each with `sceneNNNN.yaml` (a MoveIt
 //! PlanningScene) and `requestNNNN.yaml` (a MotionPlanRequest: start state and
 //! joint goal of group `arm_with_torso`). Every problem is planned with our
-//! RRT-Connect (the fast sphere checker, confirmed by the exact one where it
-//! reports contact), shortcut, and the returned path re-validated independently
+//! RRT-Connect (by default on `World::planning_validator`: the fast sphere
+//! checker confirmed by the exact one where it reports contact, or the exact
+//! checker alone where timing finds that faster), shortcut, and the returned
+//! path re-validated independently
 //! by the exact checker (`ExactChecker::check_path`), by default at the
 //! planning validator's motion resolution: the confirmed validator checks
 //! every point of an edge at that resolution (the exact checker deciding the

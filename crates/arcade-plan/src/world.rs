@@ -164,17 +164,11 @@ impl World {
         let bounds: Vec<(f64, f64)> = joints
             .iter()
             .map(|j| {
-                let lo = if j.limits.lower.is_finite() {
-                    j.limits.lower
+                if j.limits.is_bounded() {
+                    (j.limits.lower, j.limits.upper.max(j.limits.lower))
                 } else {
-                    -std::f64::consts::PI
-                };
-                let hi = if j.limits.upper.is_finite() {
-                    j.limits.upper
-                } else {
-                    std::f64::consts::PI
-                };
-                (lo, hi.max(lo))
+                    (-std::f64::consts::PI, std::f64::consts::PI)
+                }
             })
             .collect();
         let mut rng = ChaCha8Rng::seed_from_u64(0x0ca1_1b7a);

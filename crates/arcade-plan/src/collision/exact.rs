@@ -4,7 +4,8 @@
 //! - **Robot geometry**: each link's `<collision>` shapes (boxes, cylinders,
 //!   capsules, spheres as they are; meshes as the convex hull of their STL
 //!   file, scaled, as a [`ClimbingHull`]: parry's polyhedron with a
-//!   hill-climbing support function, see [`super::hull`]). A closed mesh that fills less than 90 % of its hull (not
+//!   hill-climbing support function, see [`super::hull`]). A closed mesh
+//!   that fills less than 90 % of its hull (not
 //!   convex, such as Fetch's official torso and base meshes) keeps its
 //!   triangle surface instead, as MoveIt does, so that the hull does not
 //!   cover its concave parts. A link whose mesh cannot be resolved or read is
@@ -140,11 +141,7 @@ fn z_up() -> Pose {
     Pose::from_rotation(Rotation::from_rotation_x(std::f64::consts::FRAC_PI_2))
 }
 
-fn link_shape(
-    link: &str,
-    origin: &Transform,
-    geometry: &Geometry,
-) -> Result<Vec<Part>, CollisionError> {
+fn link_shape(link: &str, origin: &Transform, geometry: &Geometry) -> Result<Part, CollisionError> {
     let bad = |reason: String| CollisionError::Geometry {
         name: link.to_owned(),
         reason,
@@ -219,20 +216,20 @@ fn link_shape(
                 // not convex: keep its surface (as MoveIt does) instead of
                 // a hull that would cover its concave parts.
                 Some(v) if v < NON_CONVEX_FILL * hull_volume => {
-                    let (surface, hull) = surface_part(points, &mesh.triangles)
+                    let (surface, hull) = surface_part(points, &mesh.triangles, Some(hull))
                         .map_err(|e| bad(format!("invalid mesh '{}': {e}", path.display())))?;
                     tracing::debug!(
                         link,
                         fill = v / hull_volume,
                         "non-convex collision mesh kept as a triangle surface"
                     );
-                    return Ok(vec![(pose, surface, hull)]);
+                    return Ok((pose, surface, hull));
                 }
                 _ => (pose, hull),
             }
         }
     };
-    Ok(vec![(pose, shape, None)])
+    Ok((pose, shape, None))
 }
 
 /// A triangle surface as a parry triangle mesh, with the convex hull of its
@@ -241,12 +238,15 @@ fn link_shape(
 /// [`ClimbingHull`]) is cheaper than parry's traversal of the mesh, which
 /// tests every triangle whose box meets the other shape's box (on Fetch's
 /// torso, most of the arm's links are inside its bounding sphere but away
-/// from its hull).
+/// from its hull). `hull`: the hull when it is already built.
 fn surface_part(
     points: Vec<Vector>,
     triangles: &[[u32; 3]],
+    hull: Option<SharedShape>,
 ) -> Result<(SharedShape, Option<SharedShape>), String> {
-    let hull = ClimbingHull::from_points(&points).map(|h| SharedShape(std::sync::Arc::new(h)));
+    let hull = hull.or_else(|| {
+        ClimbingHull::from_points(&points).map(|h| SharedShape(std::sync::Arc::new(h)))
+    });
     let mesh = SharedShape::trimesh(points, triangles.to_vec()).map_err(|e| e.to_string())?;
     Ok((mesh, hull))
 }
@@ -330,7 +330,7 @@ fn object_shape(obj: &arcade_core::scene::SceneObject) -> Result<Body, Collision
                 .iter()
                 .map(|v| Vector::new(v[0], v[1], v[2]))
                 .collect();
-            let (mesh, hull) = surface_part(points, triangles)
+            let (mesh, hull) = surface_part(points, triangles, None)
                 .map_err(|e| bad(format!("invalid triangle mesh: {e}")))?;
             return Body::new(obj.name.clone(), usize::MAX, vec![(pose, mesh, hull)])
                 .ok_or_else(|| bad("the object has no shape".into()));
@@ -429,10 +429,11 @@ impl RobotGeometry {
     pub(crate) fn new(robot: &Robot) -> Result<Self, CollisionError> {
         let mut bodies = Vec::new();
         for (li, link) in robot.links.iter().enumerate() {
-            let mut parts = Vec::new();
-            for s in &link.collision {
-                parts.extend(link_shape(&link.name, &s.origin, &s.geometry)?);
-            }
+            let parts = link
+                .collision
+                .iter()
+                .map(|s| link_shape(&link.name, &s.origin, &s.geometry))
+                .collect::<Result<Vec<_>, _>>()?;
             if let Some(body) = Body::new(link.name.clone(), li, parts) {
                 bodies.push(body);
             }
@@ -1014,7 +1015,7 @@ mod tests {
     #[test]
     fn surface_hull_culls_never_change_an_answer() {
         let (points, triangles) = bumpy_surface();
-        let (mesh, hull) = surface_part(points.clone(), &triangles).unwrap();
+        let (mesh, hull) = surface_part(points.clone(), &triangles, None).unwrap();
         assert!(hull.is_some());
         let surface = Body::new("surface".into(), 0, vec![(Pose::IDENTITY, mesh, hull)]).unwrap();
         let whole = SharedShape::trimesh(points, triangles).unwrap();

@@ -1,32 +1,35 @@
 //! Convex hulls with a hill-climbing support function, for the exact checker.
 //!
 //! parry3d's [`ConvexPolyhedron`] answers a support query (the hull's
-//! farthest point in a direction, the one operation GJK asks of a shape) by
-//! scanning every vertex. The hulls of real robot meshes are large: the
-//! official Fetch collision meshes give hulls of 230 to 2100 vertices (260
-//! to 660 on the arm), and one GJK test asks 10 to 30 support queries per
-//! shape, so on Fetch's meshes the scan was most of the exact checker's time
-//! (about 60 % of all samples of the MotionBenchMaker benchmark).
+//! farthest point in a direction, what GJK asks of each shape at every
+//! iteration) by scanning every vertex. The hulls of real robot meshes are
+//! large: the official Fetch collision meshes give hulls of 230 to 2100
+//! vertices (260 to 660 on the arm), and on them the scan was about 60 % of
+//! the samples of a MotionBenchMaker run (`perf record` of `mbm_bench` with
+//! the official description).
 //!
 //! [`ClimbingHull`] keeps parry's polyhedron (for everything else parry does
-//! with it: mass properties, contacts) and answers support queries by
-//! climbing the hull's edge graph: start from a precomputed extreme vertex
-//! for the direction's rough heading, move to a neighbour while one is strictly farther in
-//! the direction (the start is picked by the direction's 3 x 3 x 3 grid
-//! cell, no search). A linear function on a convex polytope has no local
+//! with it: mass properties, contacts, ray casts) and answers support
+//! queries by climbing the hull's edge graph: start from a precomputed
+//! extreme vertex for the direction's rough heading (its cell of a 3 x 3 x 3
+//! grid, no search), move to a neighbour while one is strictly farther in
+//! the direction. A linear function on a convex polytope has no local
 //! maximum on its vertex-edge graph other than the global one, so the climb
 //! ends at a farthest vertex (or one as far, up to round-off). As a guard
-//! against a degenerate triangulation, [`ClimbingHull::new`] compares the
-//! climb with the full scan in 2 000 directions and keeps the scan when they
-//! ever disagree by more than 1e-12 of the hull's size. Intersection answers
-//! are parry's GJK's, with the same support points up to ties.
+//! against a degenerate triangulation, [`ClimbingHull::from_points`] compares
+//! the climb with the full scan in 2 000 directions and keeps the scan when
+//! they ever disagree by more than 1e-12 of the hull's size
+//! ([`ClimbingHull::scans`]). Intersection answers are parry's GJK's, with
+//! the same support points up to ties.
 //!
 //! The shape is a parry [`Shape`] (type `Custom`) that is a support map, so
 //! parry's dispatcher runs GJK on it against primitives and other hulls, and
-//! its composite-shape traversal against triangle meshes (the AABB it asks
-//! for is computed with six support queries: exact, not the scan of every
-//! vertex). `cargo bench -p arcade-plan --bench collision -- hull` compares
-//! it with parry's [`ConvexPolyhedron`] on the same intersection tests.
+//! its composite-shape traversal against triangle meshes (the box it asks
+//! for is computed with six support queries: the same box as parry's, without
+//! the scan of every vertex). `cargo bench -p arcade-plan --bench hull`
+//! compares it with parry's [`ConvexPolyhedron`] on the same queries and
+//! intersection tests (8.7-8.8x per support query, 4.8-4.9x per intersection
+//! test on 441-vertex hulls).
 
 use parry3d_f64::bounding_volume::{Aabb, BoundingSphere};
 use parry3d_f64::mass_properties::MassProperties;
