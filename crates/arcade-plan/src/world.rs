@@ -19,6 +19,7 @@ use crate::collision::fast::{FastChecker, FastOptions};
 use crate::collision::spheres::{SphereModel, SphereOptions};
 use crate::collision::{AcmOptions, AllowedCollisionMatrix, CollisionError, ExactChecker};
 use crate::error::Result;
+use crate::planner::{Bounds, PlannerOptions};
 use crate::validity::StateValidator;
 
 /// Both checkers of a group in a scene.
@@ -125,7 +126,7 @@ impl World {
 
     /// Whether motion checks are faster with the spheres first than with the
     /// exact checker alone, timed (best of two) on 12 motions of 0.5 rad
-    /// (RRT-Connect's step) from collision-free configurations drawn with a
+    /// (RRT-Connect's default step) from collision-free configurations drawn with a
     /// fixed seed. True when fewer than 4 such configurations turn up in 200
     /// draws. Takes a few milliseconds in a release build.
     pub fn spheres_pay_off(&self) -> bool {
@@ -156,30 +157,27 @@ impl World {
         ts <= te
     }
 
-    /// Up to `count` motions of 0.5 rad (joint-space length) from
-    /// collision-free configurations, in `tries` seeded draws within the
-    /// joint limits (continuous joints within +-pi).
+    /// Up to `count` motions of RRT-Connect's default step
+    /// ([`PlannerOptions::range`], joint-space length) from collision-free
+    /// configurations, in `tries` seeded draws within the planner's bounds
+    /// ([`Bounds::from_joint_limits`]: continuous joints within +-pi).
     fn calibration_edges(&self, count: usize, tries: usize) -> Vec<(Vec<f64>, Vec<f64>)> {
-        let joints = self.exact.chain().joints();
-        let bounds: Vec<(f64, f64)> = joints
-            .iter()
-            .map(|j| {
-                if j.limits.is_bounded() {
-                    (j.limits.lower, j.limits.upper.max(j.limits.lower))
-                } else {
-                    (-std::f64::consts::PI, std::f64::consts::PI)
-                }
-            })
-            .collect();
+        let limits = self.exact.chain().joints().iter().map(|j| &j.limits);
+        let Ok(bounds) = Bounds::from_joint_limits(limits) else {
+            return Vec::new();
+        };
+        let (lower, upper) = (bounds.lower(), bounds.upper());
+        let step = PlannerOptions::default().range;
         let mut rng = ChaCha8Rng::seed_from_u64(0x0ca1_1b7a);
         let mut edges = Vec::new();
         for _ in 0..tries {
             if edges.len() >= count {
                 break;
             }
-            let a: Vec<f64> = bounds
+            let a: Vec<f64> = lower
                 .iter()
-                .map(|&(lo, hi)| {
+                .zip(upper)
+                .map(|(&lo, &hi)| {
                     if hi > lo {
                         rng.random_range(lo..=hi)
                     } else {
@@ -190,13 +188,13 @@ impl World {
             if !self.exact.is_valid(&a) {
                 continue;
             }
-            let dir: Vec<f64> = bounds.iter().map(|_| rng.random_range(-1.0..1.0)).collect();
+            let dir: Vec<f64> = a.iter().map(|_| rng.random_range(-1.0..1.0)).collect();
             let norm = dir.iter().map(|d| d * d).sum::<f64>().sqrt().max(1e-9);
             let b: Vec<f64> = a
                 .iter()
                 .zip(&dir)
-                .zip(&bounds)
-                .map(|((x, d), &(lo, hi))| (x + 0.5 * d / norm).clamp(lo, hi))
+                .zip(lower.iter().zip(upper))
+                .map(|((x, d), (&lo, &hi))| (x + step * d / norm).clamp(lo, hi))
                 .collect();
             edges.push((a, b));
         }
