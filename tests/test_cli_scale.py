@@ -239,3 +239,12 @@ def test_generate_resolves_package_meshes_with_package_dir(cli, demo, tmp_path):
     a = [list(m.ros_msg.position) for m in read_ros2_messages(str(out), topics=["/joint_states"])]
     b = [list(m.ros_msg.position) for m in read_ros2_messages(str(out2), topics=["/joint_states"])]
     assert a == b
+    # The candidates file keeps the mesh URDF: `scale --demo` on it needs the package too.
+    scaled = tmp_path / "scale.mcap"
+    scale_args = ["scale", "--demo", out, "--target", "2", "--max-candidates", "30", "-o", scaled]
+    r = run(cli, *scale_args, env=env)
+    assert r.returncode == 2 and "package://grip_pkg/meshes/gripper.stl" in r.stderr, r.stderr
+    assert not scaled.exists()
+    r = run(cli, *scale_args, "--package-dir", tmp_path / "pkgs", env=env)
+    assert r.returncode == 0, r.stderr
+    assert any(e.get("role") == "original" for e in episodes(scaled))
