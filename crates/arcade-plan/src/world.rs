@@ -15,6 +15,7 @@ use arcade_core::{KinematicChain, Robot};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::collision::EdgePoints;
 use crate::collision::fast::{FastChecker, FastOptions};
 use crate::collision::spheres::{SphereModel, SphereOptions};
 use crate::collision::{AcmOptions, AllowedCollisionMatrix, CollisionError, ExactChecker};
@@ -218,6 +219,10 @@ impl World {
     }
 }
 
+/// Points spread along a motion per round when the exact checker alone
+/// checks it ([`EdgePoints::raked`]).
+const EXACT_RAKE: usize = 16;
+
 /// The planning validator: the fast sphere checker, with the exact checker
 /// deciding every configuration the spheres flag; or, where that is slower
 /// ([`World::planning_validator`] times both), the exact checker alone on
@@ -327,7 +332,28 @@ impl StateValidator for Confirmed<'_> {
             return false;
         }
         if !self.spheres {
-            return exact.segment_valid(a, b, self.resolution_rad);
+            // The exact checker alone, on the same points: the far end first
+            // (where an extension towards a sample is most often blocked),
+            // then the others in the raked order. The order changes how soon
+            // a blocked motion is found, not the answer.
+            let Some(edge) = EdgePoints::new(a, b, self.resolution_rad) else {
+                return false;
+            };
+            let mut stack = [0.0f64; 16];
+            let mut heap = Vec::new();
+            let q: &mut [f64] = if a.len() <= stack.len() {
+                &mut stack[..a.len()]
+            } else {
+                heap.resize(a.len(), 0.0);
+                &mut heap
+            };
+            let last = edge.steps();
+            return std::iter::once(last)
+                .chain(edge.raked(EXACT_RAKE).filter(|&i| i != last))
+                .all(|i| {
+                    edge.point(i, q);
+                    exact.is_valid(q)
+                });
         }
         self.fast
             .is_motion_valid_confirmed(a, b, self.resolution_rad, &mut |q| exact.is_valid(q))

@@ -1077,16 +1077,12 @@ impl FastChecker {
             return false;
         };
         let lanes = self.motion_kernel.lanes();
-        let points = edge.len();
-        // The raking order: RAKE virtual lanes, virtual lane v taking points
-        // v * rounds + round, so that consecutive checks are spread along the
-        // whole edge; consecutive entries of that order fill the kernel's lanes
+        // The raking order (`EdgePoints::raked`): RAKE virtual lanes, virtual
+        // lane v taking points v * rounds + round, so that consecutive checks
+        // are spread along the whole edge; consecutive entries of that order fill the kernel's lanes
         // (one kernel call per virtual round at 16 lanes, 16 calls with the
         // scalar kernel). The answer does not depend on the kernel.
-        let rounds = points.div_ceil(RAKE);
-        let mut order = (0..rounds)
-            .flat_map(|round| (0..RAKE).map(move |v| v * rounds + round))
-            .filter(|&i| i < points);
+        let mut order = edge.raked(RAKE);
         let mut buf = [[0.0f64; MAX_DOF]; 16];
         loop {
             let mut used = 0u32;

@@ -125,6 +125,25 @@ impl<'a> EdgePoints<'a> {
         self.lo.len()
     }
 
+    /// Every point index once, in the "raked" order: `spread` points spread
+    /// along the whole segment first (every `ceil(len / spread)`-th), then
+    /// the ones next to them, and so on, so that a check that stops at the
+    /// first collision meets a blocked stretch early wherever it lies.
+    ///
+    /// ```
+    /// use arcade_plan::collision::EdgePoints;
+    /// let e = EdgePoints::new(&[0.0], &[0.9], 0.1).unwrap(); // 10 points
+    /// let order: Vec<usize> = e.raked(4).collect();
+    /// assert_eq!(order, [0, 3, 6, 9, 1, 4, 7, 2, 5, 8]);
+    /// ```
+    pub fn raked(&self, spread: usize) -> impl Iterator<Item = usize> + use<> {
+        let (points, spread) = (self.len(), spread.max(1));
+        let rounds = points.div_ceil(spread);
+        (0..rounds)
+            .flat_map(move |round| (0..spread).map(move |v| v * rounds + round))
+            .filter(move |&i| i < points)
+    }
+
     /// Position of point `i` (counted from `a`) along `a -> b`: `i / n`.
     pub fn fraction(&self, i: usize) -> f64 {
         i as f64 / self.steps as f64
