@@ -45,11 +45,14 @@
 #![allow(missing_docs, clippy::print_stdout, clippy::print_stderr)]
 
 use std::collections::{BTreeMap, HashMap};
-use std::f64::consts::{FRAC_PI_2, PI};
+use std::f64::consts::FRAC_PI_2;
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
+
+#[path = "../tests/common/mod.rs"]
+mod common;
 
 use arcade_core::ik::{IkOptions, IkSolver, IkTarget};
 use arcade_core::package::PackageResolver;
@@ -732,29 +735,15 @@ fn rates(label: &str, world: &World, chain: &KinematicChain, seed: u64) -> Value
     let dof = chain.dof();
     let n = 4096;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let sample = |rng: &mut ChaCha8Rng| -> Vec<f64> {
-        chain
-            .joints()
-            .iter()
-            .map(|j| {
-                let (lo, hi) = if j.limits.is_bounded() {
-                    (j.limits.lower, j.limits.upper)
-                } else {
-                    (-PI, PI)
-                };
-                rng.random_range(lo..=hi)
-            })
-            .collect()
-    };
     let mut mixed = Vec::with_capacity(n * dof);
     for _ in 0..n {
-        mixed.extend(sample(&mut rng));
+        mixed.extend(common::random_q(chain, &mut rng));
     }
     let mut free = Vec::with_capacity(n * dof);
     let mut guard = 0;
     while free.len() < n * dof && guard < 200 * n {
         guard += 1;
-        let q = sample(&mut rng);
+        let q = common::random_q(chain, &mut rng);
         if world.fast.is_valid(&q) {
             free.extend(q);
         }

@@ -905,15 +905,6 @@ impl ExactChecker {
         Ok(())
     }
 
-    /// Whether every point of the segment `a -> b` at `resolution_rad`
-    /// ([`EdgePoints`], both ends included) is valid: [`Self::check_path`]
-    /// of the two-point path, without building its report.
-    pub fn segment_valid(&self, a: &[f64], b: &[f64], resolution_rad: f64) -> bool {
-        a.len() == b.len()
-            && positive(resolution_rad)
-            && self.check_segment(a, b, resolution_rad, true).is_ok()
-    }
-
     /// Whether `q` has one finite value per joint of the group, each within
     /// its joint's limits (collisions are not checked).
     pub fn within_limits(&self, q: &[f64]) -> bool {
