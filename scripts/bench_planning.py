@@ -5,8 +5,9 @@ The BENCHMARKS.md section 2 workload (issue 4): MotionBenchMaker Fetch problems 
 ``arm_with_torso``, 8 DOF) and table-top problems (the gripper over the table of each embedded task
 scene, both ends by IK, seeded), with collision checks per second for context.
 
-1. Runs ``cargo run --release -p arcade-plan --example mbm_bench`` (ours: plans every problem, times
-   the plan, shortcuts, re-validates every returned path with the exact checker at ``--resolution``
+1. Runs ``cargo run --release -p arcade-plan --example mbm_bench`` (ours: plans every problem with
+   ``Planner::plan_lazy``, the trees' motions checked every 0.1 rad and the path's edges at 0.01 rad,
+   times the plan, shortcuts, re-validates every returned path with the exact checker at ``--resolution``
    rad, default 0.01, the resolution our planning validator checks motions at), which
    also writes every problem (start, goal, held joints, scene) as JSON.
 2. Builds the Python extension (``cargo build --release -p arcade-py``, into ``CARGO_TARGET_DIR``;

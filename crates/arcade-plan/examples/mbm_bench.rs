@@ -17,8 +17,10 @@
 //! every point of an edge at that resolution (the exact checker deciding the
 //! points the spheres flag), so a disagreement there would be a bug (a sphere
 //! model that is not conservative, or sampling that differs). Planning time is the
-//! wall-clock time of `Planner::plan` (start and goal checks, direct edge, RRT),
-//! shortcutting reported apart.
+//! wall-clock time of `Planner::plan_lazy` (start and goal checks, direct edge, RRT with
+//! the trees' motions checked every `--coarse-resolution` rad, the path's edges
+//! checked at the planning resolution and any edge that fails re-planned at it),
+//! shortcutting (at the planning resolution) reported apart.
 //!
 //! Options:
 //! - `--mbm-dir DIR`: the MotionBenchMaker problems (the MBM part is skipped without it).
@@ -28,6 +30,9 @@
 //! - `--time-limit-ms MS` (default 1000): per-plan limit; `--seed S` (default 0).
 //! - `--planning-resolution RAD` (default 0.01, the exact checker's motion
 //!   resolution): the joint step of the confirmed (and exact) validator's motion checks.
+//! - `--coarse-resolution RAD|off` (default 0.1): the joint step of the trees' motion
+//!   checks in lazy plans (with `--validator auto|confirmed`); `off` plans with
+//!   `Planner::plan` at the planning resolution throughout.
 //! - `--resolution RAD` (default: the planning validator's motion resolution, i.e.
 //!   `--planning-resolution`, or the fast checker's edge resolution with `--validator fast`):
 //!   the exact re-validation's joint step.
@@ -71,6 +76,11 @@ use serde_json::{Value, json};
 
 type BoxError = Box<dyn std::error::Error>;
 
+/// The motion step of the trees of lazy plans (`Planner::plan_lazy`), 10x
+/// the planning resolution: a sweep of `--coarse-resolution` over 60
+/// official-mesh problems put the median lowest between 6x and 20x.
+const DEFAULT_COARSE_RESOLUTION_RAD: f64 = 0.1;
+
 /// Command-line options.
 struct Args {
     mbm_dir: Option<PathBuf>,
@@ -89,6 +99,7 @@ struct Args {
     validator: String,
     fast_resolution: Option<f64>,
     kernel: Option<Kernel>,
+    coarse_resolution: Option<f64>,
 }
 
 /// How the checkers of every world are built.
@@ -126,6 +137,7 @@ fn parse_args() -> Result<Args, BoxError> {
         validator: "auto".into(),
         fast_resolution: None,
         kernel: None,
+        coarse_resolution: Some(DEFAULT_COARSE_RESOLUTION_RAD),
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -144,6 +156,12 @@ fn parse_args() -> Result<Args, BoxError> {
             "--resolution" => a.resolution = Some(positive(&flag, value()?.parse()?)?),
             "--planning-resolution" => a.planning_resolution = positive(&flag, value()?.parse()?)?,
             "--tabletop" => a.tabletop = value()?.parse()?,
+            "--coarse-resolution" => {
+                a.coarse_resolution = match value()?.as_str() {
+                    "off" => None,
+                    v => Some(positive(&flag, v.parse()?)?),
+                }
+            }
             "--rates" => a.rates = true,
             "--no-rates" => a.rates = false,
             "--json" => a.json = Some(value()?.into()),
@@ -177,11 +195,13 @@ fn parse_args() -> Result<Args, BoxError> {
                     "mbm_bench [--mbm-dir DIR] [--sets a,b] [--limit N] [--urdf FILE] [--package-dir DIR] \
                      [--srdf FILE] [--time-limit-ms MS] [--seed S] [--planning-resolution RAD] \
                      [--resolution RAD] [--validator auto|confirmed|fast|exact] [--fast-resolution RAD] \
-                     [--kernel scalar|portable|avx2|avx512] \
+                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] \
                      [--tabletop N] [--no-rates] [--json FILE]\n\
                      --planning-resolution: motion-check joint step of the confirmed/exact validator \
                      (default {DEFAULT_MOTION_RESOLUTION_RAD} rad); --resolution: joint step of the \
-                     exact re-validation of every returned path (default: the planning validator's)"
+                     exact re-validation of every returned path (default: the planning validator's); \
+                     --coarse-resolution: motion step of the trees of lazy plans (default \
+                     {DEFAULT_COARSE_RESOLUTION_RAD} rad; off: plan at the planning resolution)"
                 );
                 std::process::exit(0);
             }
@@ -538,7 +558,16 @@ fn plan_one(
     };
     planner.set_seed(seed);
     let t0 = Instant::now();
-    let result = planner.plan(&p.start, &p.goal, validator);
+    let lazy = ["auto", "confirmed"].contains(&args.validator.as_str())
+        && args
+            .coarse_resolution
+            .is_some_and(|c| c > confirmed.resolution_rad());
+    let result = match args.coarse_resolution {
+        Some(c) if lazy => {
+            planner.plan_lazy(&p.start, &p.goal, &confirmed.with_resolution(c)?, validator)
+        }
+        _ => planner.plan(&p.start, &p.goal, validator),
+    };
     let plan_s = t0.elapsed().as_secs_f64();
     let mut sol = match result {
         Ok(s) => s,
@@ -884,8 +913,8 @@ fn run() -> Result<(), BoxError> {
         _ => args.planning_resolution,
     });
     println!(
-        "robot: {} ({}), ACM: {}, planner time limit {:?}, validator {} (motions every {} rad), \
-         exact re-validation every {} rad",
+        "robot: {} ({}), ACM: {}, planner time limit {:?}, validator {} (motions every {} rad; \
+         {}), exact re-validation every {} rad",
         robot.name,
         robot.origin,
         args.srdf
@@ -901,6 +930,11 @@ fn run() -> Result<(), BoxError> {
         } else {
             args.planning_resolution
         },
+        match args.coarse_resolution {
+            Some(c) if ["auto", "confirmed"].contains(&args.validator.as_str()) =>
+                format!("lazy plans: trees every {c} rad, path edges at the planning resolution"),
+            _ => "no lazy plans".to_owned(),
+        },
         recheck
     );
     let mut report = serde_json::Map::new();
@@ -913,6 +947,7 @@ fn run() -> Result<(), BoxError> {
             "time_limit_s": args.time_limit.as_secs_f64(),
             "resolution": recheck,
             "planning_resolution": args.planning_resolution,
+            "coarse_resolution": args.coarse_resolution,
             "validator": args.validator,
             "seed": args.seed,
         }),

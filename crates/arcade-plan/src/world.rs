@@ -294,6 +294,21 @@ impl<'a> Confirmed<'a> {
         })
     }
 
+    /// The same validator checking motions at `resolution_rad` instead
+    /// (e.g. a coarser one for [`Planner::plan_lazy`](crate::planner::Planner::plan_lazy)).
+    pub fn with_resolution(self, resolution_rad: f64) -> Result<Self> {
+        if !(resolution_rad.is_finite() && resolution_rad > 0.0) {
+            return Err(CollisionError::Invalid(format!(
+                "motion resolution {resolution_rad} must be positive"
+            ))
+            .into());
+        }
+        Ok(Self {
+            resolution_rad,
+            ..self
+        })
+    }
+
     /// Whether the fast checker is asked first (see [`World::planning_validator`]).
     pub fn spheres_first(&self) -> bool {
         self.spheres

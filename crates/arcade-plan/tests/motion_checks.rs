@@ -16,7 +16,7 @@ use arcade_core::scene::{Scene, SceneObject, SceneShape};
 use arcade_core::{KinematicChain, Robot};
 use arcade_plan::StateValidator;
 use arcade_plan::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD;
-use arcade_plan::collision::{EdgePoints, ExactChecker};
+use arcade_plan::collision::{AllowedCollisionMatrix, EdgePoints, ExactChecker};
 use arcade_plan::generate::{FailureReason, GenerateOptions, Generator};
 use arcade_plan::pipeline::DemoContext;
 use arcade_plan::planner::{Bounds, Planner, PlannerOptions, ShortcutOptions, shortcut};
@@ -468,8 +468,10 @@ fn planned_paths_pass_the_exact_recheck_at_the_planning_resolution() {
             }
         }
     };
+    // Lazily too: the trees grow with motions checked every 0.1 rad.
+    let coarse = confirmed.with_resolution(0.1).unwrap();
     let mut solved = 0;
-    for k in 0..4u64 {
+    for k in 0..8u64 {
         let goal = loop {
             let q = common::random_q(&chain, &mut rng);
             if confirmed.is_valid(&q) {
@@ -477,7 +479,12 @@ fn planned_paths_pass_the_exact_recheck_at_the_planning_resolution() {
             }
         };
         planner.set_seed(k);
-        let Ok(mut sol) = planner.plan(&start, &goal, &confirmed) else {
+        let result = if k % 2 == 0 {
+            planner.plan(&start, &goal, &confirmed)
+        } else {
+            planner.plan_lazy(&start, &goal, &coarse, &confirmed)
+        };
+        let Ok(mut sol) = result else {
             continue;
         };
         shortcut(
@@ -499,7 +506,7 @@ fn planned_paths_pass_the_exact_recheck_at_the_planning_resolution() {
         assert!(world.exact.check_path(&reversed, res).is_ok(), "plan {k}");
         solved += 1;
     }
-    assert!(solved >= 2, "{solved} of 4 solved");
+    assert!(solved >= 4, "{solved} of 8 solved");
 }
 
 #[test]
@@ -547,4 +554,82 @@ fn the_generator_revalidates_at_the_planning_resolution_and_never_disagrees() {
         coarse.revalidation_resolution_rad(),
         world.exact.motion_resolution_rad()
     );
+}
+
+/// The exact checker remembers, per thread, the axes along which GJK found
+/// each pair of shapes apart, and tries them first at the next
+/// configuration. Those are hints: along walks of 0.005 rad steps through
+/// contacts in the cluttered scene (and at bisected contact boundaries, each
+/// side checked right after the other), `first_contact` answers as
+/// `contacts`, which remembers nothing, and as a fresh thread checking the
+/// same configurations in reverse order.
+#[test]
+fn remembered_separating_axes_never_change_an_answer() {
+    let robot = fetch();
+    let chain = arm_with_torso(&robot);
+    let scene = cluttered_scene();
+    let exact = ExactChecker::new(
+        &robot,
+        &chain,
+        &scene,
+        AllowedCollisionMatrix::fetch().unwrap(),
+    )
+    .unwrap();
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let mut sequence: Vec<Vec<f64>> = Vec::new();
+    let (mut free, mut contact, mut boundaries) = (0, 0, 0);
+    for walk in 0..60 {
+        let start = if walk % 3 == 0 {
+            TUCK.to_vec()
+        } else {
+            common::random_q(&chain, &mut rng)
+        };
+        let d = random_offset(chain.dof(), 0.005, &mut rng);
+        let mut q = start;
+        let mut last: Option<(Vec<f64>, bool)> = None;
+        for _ in 0..200 {
+            let hit = exact.first_contact(&q).is_some();
+            assert_eq!(hit, !exact.contacts(&q).is_empty(), "walk {walk} at {q:?}");
+            sequence.push(q.clone());
+            if hit {
+                contact += 1
+            } else {
+                free += 1
+            }
+            if let Some((p, was)) = &last
+                && *was != hit
+            {
+                let valid = |x: &[f64]| exact.contacts(x).is_empty();
+                let (f, h) = if hit {
+                    bisect(&valid, p, &q)
+                } else {
+                    bisect(&valid, &q, p)
+                };
+                for x in [&f, &h, &f, &h] {
+                    assert_eq!(
+                        exact.first_contact(x).is_some(),
+                        !valid(x),
+                        "boundary {x:?}"
+                    );
+                    sequence.push(x.to_vec());
+                }
+                boundaries += 1;
+            }
+            last = Some((q.clone(), hit));
+            q = step_within_limits(&chain, &q, &d);
+        }
+    }
+    println!("axes: {free} free, {contact} in contact, {boundaries} boundaries");
+    assert!(free > 1000 && contact > 1000 && boundaries > 20);
+    let here: Vec<bool> = sequence.iter().map(|q| exact.is_valid(q)).collect();
+    let there: Vec<bool> = std::thread::scope(|s| {
+        s.spawn(|| {
+            let mut v: Vec<bool> = sequence.iter().rev().map(|q| exact.is_valid(q)).collect();
+            v.reverse();
+            v
+        })
+        .join()
+        .unwrap()
+    });
+    assert_eq!(here, there);
 }

@@ -1003,3 +1003,107 @@ fn a_blend_that_would_collide_becomes_a_stop() {
     assert_eq!(times[1], times[2]);
     assert!((timed.duration() - 4.0).abs() < 1e-9);
 }
+
+/// `world`'s configurations, with motions checked only at points `step`
+/// apart (the largest joint step), both ends included: it misses thin
+/// obstacles between its points.
+struct Sampled<'a> {
+    world: &'a World,
+    step: f64,
+}
+
+impl<'a> Sampled<'a> {
+    /// Points 0.25 apart: through 2 cm walls more often than not.
+    fn quarter(world: &'a World) -> Self {
+        Self { world, step: 0.25 }
+    }
+}
+
+impl StateValidator for Sampled<'_> {
+    fn dof(&self) -> usize {
+        self.world.dof
+    }
+    fn is_valid(&self, q: &[f64]) -> bool {
+        self.world.is_valid(q)
+    }
+    fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        let far = a
+            .iter()
+            .zip(b)
+            .fold(0.0f64, |m, (x, y)| m.max((y - x).abs()));
+        let n = (far / self.step).ceil().max(1.0) as usize;
+        (0..=n).all(|i| {
+            let t = i as f64 / n as f64;
+            let q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + (y - x) * t).collect();
+            self.world.is_valid(&q)
+        })
+    }
+}
+
+/// Three thin walls (2 cm) across the square, each with a gap somewhere else.
+fn thin_walls() -> World {
+    let wall = |x: f64, gap: f64| {
+        [
+            Obstacle::Box {
+                lower: vec![x - 0.01, -1.0],
+                upper: vec![x + 0.01, gap - 0.08],
+            },
+            Obstacle::Box {
+                lower: vec![x - 0.01, gap + 0.08],
+                upper: vec![x + 0.01, 1.0],
+            },
+        ]
+    };
+    World {
+        dof: 2,
+        obstacles: [wall(-0.5, 0.7), wall(0.0, -0.6), wall(0.5, 0.5)].concat(),
+    }
+}
+
+#[test]
+fn lazy_plans_are_valid_for_the_fine_check_and_deterministic() {
+    let world = thin_walls();
+    let coarse = Sampled::quarter(&world);
+    let (start, goal) = ([-0.9, -0.9], [0.9, 0.9]);
+    let mut repaired = 0;
+    for seed in 0..10 {
+        let mut planner = Planner::new(cube(2, 1.0), options(seed)).unwrap();
+        // The coarse check alone passes through the walls ...
+        let coarse_only = planner.plan(&start, &goal, &coarse).unwrap();
+        let crosses = coarse_only
+            .path
+            .as_flat()
+            .chunks(2)
+            .zip(coarse_only.path.as_flat().chunks(2).skip(1))
+            .any(|(a, b)| !world.is_motion_valid(a, b));
+        repaired += usize::from(crosses);
+        // ... the lazy plan never does, and is the same every time.
+        let lazy = planner.plan_lazy(&start, &goal, &coarse, &world).unwrap();
+        let again = planner.plan_lazy(&start, &goal, &coarse, &world).unwrap();
+        assert_eq!(lazy.path, again.path, "seed {seed}");
+        let w: Vec<&[f64]> = lazy.path.waypoints().collect();
+        assert_eq!(w.first(), Some(&&start[..]));
+        assert_eq!(w.last(), Some(&&goal[..]));
+        for e in w.windows(2) {
+            assert!(world.is_motion_valid(e[0], e[1]), "seed {seed}: {e:?}");
+        }
+    }
+    // The direct edge passes the coarse check, so every seed needs repairs.
+    assert_eq!(repaired, 10);
+}
+
+#[test]
+fn lazy_plans_report_an_invalid_start_or_goal_of_the_fine_check() {
+    let world = thin_walls();
+    let coarse = Sampled::quarter(&world);
+    let mut planner = Planner::new(cube(2, 1.0), options(0)).unwrap();
+    let on_wall = [0.0, -0.9];
+    assert!(matches!(
+        planner.plan_lazy(&on_wall, &[0.9, 0.9], &coarse, &world),
+        Err(PlanError::InvalidStart(InvalidState::InCollision))
+    ));
+    assert!(matches!(
+        planner.plan_lazy(&[-0.9, -0.9], &on_wall, &coarse, &world),
+        Err(PlanError::InvalidGoal(InvalidState::InCollision))
+    ));
+}

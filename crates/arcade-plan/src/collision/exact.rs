@@ -23,16 +23,35 @@
 //! - **Allowed pairs**: the [`AllowedCollisionMatrix`] (robot links, or a
 //!   link and a scene object by name) plus the scene's `allowed_collisions`.
 //! - A pair collides when parry's intersection test says the shapes
-//!   intersect (touching counts); one bounding sphere per link and per object
-//!   is tested first, then, per pair of shapes, their bounding spheres,
-//!   each one's sphere against the other where that is a box, and a
-//!   triangle surface's convex hull before its triangles (closed form or one
-//!   GJK test;
-//!   every cull with 1 um of slack so that round-off never skips a pair
-//!   parry would find touching, as a test at bisected contacts checks). These culls only skip parry's test where it would say
-//!   "apart": answers are parry's. They matter in `scale`, where the exact
-//!   re-check of every path dominates (a table's bounding sphere reaches most
-//!   links; its box does not).
+//!   intersect (touching counts). Before it, cheaper tests that can only
+//!   prove "apart": one bounding sphere per link and per object (their
+//!   centres placed once per configuration, not once per pair); per pair of
+//!   shapes, their bounding spheres, each one's sphere against the other's
+//!   box, and the two oriented boxes (each shape's bounds in its own frame;
+//!   parry's separating-axis test for cuboids); then, for convex shapes (a
+//!   triangle surface's convex hull standing in for it), the **remembered
+//!   separating axis** of the pair, and only then GJK. Every cull has 1 um of
+//!   slack, so round-off never skips a pair parry would find touching, as
+//!   tests at bisected contacts check. The culls only skip parry's test
+//!   where it would say "apart": answers are parry's.
+//! - **Remembered axes** (our own, for speed): each thread keeps, per
+//!   checker and shape pair, the direction along which GJK last found the
+//!   two apart. Consecutive configurations of a motion (0.01 rad apart) are
+//!   almost always apart along the same direction, which two support points
+//!   prove, where GJK needs many (Fetch's official hulls have 230-2 100
+//!   vertices). The axis is a hint, never an answer: it skips a pair only
+//!   when it proves a gap at the configuration being checked, so answers do
+//!   not depend on what the thread checked before (a test walks through
+//!   contacts and compares with a checker that remembers nothing, and with
+//!   another thread in reverse order). parry's intersection tests are
+//!   stateless (GJK starts from the line between the shapes every time).
+//!   Measured side by side on 45 official-mesh MotionBenchMaker problems
+//!   (`mbm_bench --limit 15 --sets box_fetch,table_pick_fetch,table_under_pick_fetch`,
+//!   two alternating runs each, the same 44 plans with the same iterations),
+//!   the box culls, the placement once per configuration and the axes
+//!   together made planning 2.0-2.3x and shortcutting 2.6x faster.
+//!   A triangle surface's hull is a cull too: GJK's axis must show the gap
+//!   (with the slack) to skip the triangles.
 //! - Motions are checked at [`EdgePoints`], the same configurations in both
 //!   directions of a segment (see [`super`], "Edge sampling").
 //!
@@ -46,8 +65,12 @@ use arcade_core::scene::{Scene, SceneShape, TriangleMesh};
 use arcade_core::{KinematicChain, Robot, Transform};
 use parry3d_f64::bounding_volume::{BoundingSphere, BoundingVolume};
 use parry3d_f64::math::{Mat3, Pose, Rotation, Vector};
-use parry3d_f64::query::{contact, intersection_test};
-use parry3d_f64::shape::SharedShape;
+use parry3d_f64::query::details::{
+    intersection_test_cuboid_cuboid, intersection_test_support_map_support_map_with_params,
+};
+use parry3d_f64::query::gjk::VoronoiSimplex;
+use parry3d_f64::query::{DefaultQueryDispatcher, QueryDispatcher, contact, intersection_test};
+use parry3d_f64::shape::{Cuboid, Shape, SharedShape};
 
 use super::acm::AllowedCollisionMatrix;
 use super::hull::ClimbingHull;
@@ -87,6 +110,11 @@ pub(crate) struct Body {
     /// The convex hull of a part that is a triangle surface (same frame):
     /// when it is apart from the other part, so are the triangles.
     part_hulls: Vec<Option<SharedShape>>,
+    /// Each part's box (its shape's bounds in its own frame, grown by half
+    /// the cull slack on every side): its pose in the body frame, and the
+    /// box. An oriented box hugs a long link far closer than its bounding
+    /// sphere does.
+    part_boxes: Vec<(Pose, Cuboid)>,
     /// Bounding sphere in the body frame.
     sphere: BoundingSphere,
 }
@@ -103,6 +131,14 @@ impl Body {
             .iter()
             .map(|(p, s)| s.compute_bounding_sphere(p))
             .collect();
+        let part_boxes = parts
+            .iter()
+            .map(|(p, s)| {
+                let b = s.compute_local_aabb();
+                let half = b.half_extents() + Vector::splat(CULL_SLACK_M / 2.0);
+                (*p * Pose::from_translation(b.center()), Cuboid::new(half))
+            })
+            .collect();
         let mut iter = part_spheres.iter();
         let mut sphere = *iter.next()?;
         for b in iter {
@@ -114,6 +150,7 @@ impl Body {
             parts,
             part_spheres,
             part_hulls,
+            part_boxes,
             sphere,
         })
     }
@@ -340,57 +377,179 @@ fn object_shape(obj: &arcade_core::scene::SceneObject) -> Result<Body, Collision
         .ok_or_else(|| bad("the object has no shape".into()))
 }
 
+/// Whether the bodies' bounding spheres, centred at `ca` and `cb` (world),
+/// are apart by more than the cull slack.
+fn spheres_apart(a: &Body, ca: Vector, b: &Body, cb: Vector) -> bool {
+    let r = a.sphere.radius + b.sphere.radius + CULL_SLACK_M;
+    ca.distance_squared(cb) > r * r
+}
+
 fn parts_touch(a: &Body, pose_a: &Pose, b: &Body, pose_b: &Pose) -> bool {
     let (ca, cb) = (
         pose_a.transform_point(a.sphere.center),
         pose_b.transform_point(b.sphere.center),
     );
-    let r = a.sphere.radius + b.sphere.radius + CULL_SLACK_M;
-    if ca.distance_squared(cb) > r * r {
+    if spheres_apart(a, ca, b, cb) {
         return false;
     }
-    for (((pa, sa), ba), ha) in a.parts.iter().zip(&a.part_spheres).zip(&a.part_hulls) {
-        let wa = *pose_a * *pa;
-        let ca = pose_a.transform_point(ba.center);
-        for (((pb, sb), bb), hb) in b.parts.iter().zip(&b.part_spheres).zip(&b.part_hulls) {
+    let (mut placed_a, mut placed_b) = (Vec::new(), Vec::new());
+    a.place(pose_a, &mut placed_a);
+    b.place(pose_b, &mut placed_b);
+    shapes_touch(a, &placed_a, b, &placed_b, None)
+}
+
+/// One part of a body, placed: its shape's pose, the centre of its bounding
+/// sphere and its box's pose, in the world frame (computed once per
+/// configuration and used for every pair the part is in).
+#[derive(Clone, Copy)]
+struct Placed {
+    pose: Pose,
+    centre: Vector,
+    box_pose: Pose,
+}
+
+impl Body {
+    /// Appends the placed parts of the body at `pose` to `out`.
+    fn place(&self, pose: &Pose, out: &mut Vec<Placed>) {
+        for ((p, _), (s, (b, _))) in self
+            .parts
+            .iter()
+            .zip(self.part_spheres.iter().zip(&self.part_boxes))
+        {
+            out.push(Placed {
+                pose: *pose * *p,
+                centre: pose.transform_point(s.center),
+                box_pose: *pose * *b,
+            });
+        }
+    }
+}
+
+/// [`parts_touch`] without the bodies' bounding spheres (tested already),
+/// for the bodies' parts placed as `placed_a` and `placed_b`.
+/// `axes`: one remembered separating direction per part pair (`k *
+/// b.parts.len() + l`; zero: none), tried before GJK and updated by it
+/// (see [`separated_along`]); `None` when the caller keeps none.
+fn shapes_touch(
+    a: &Body,
+    placed_a: &[Placed],
+    b: &Body,
+    placed_b: &[Placed],
+    mut axes: Option<&mut [Vector]>,
+) -> bool {
+    for (k, pa) in placed_a.iter().enumerate() {
+        let (sa, ra, ha) = (&a.parts[k].1, a.part_spheres[k].radius, &a.part_hulls[k]);
+        let box_a = &a.part_boxes[k].1;
+        for (l, pb) in placed_b.iter().enumerate() {
             // Cheap conservative culls first: the parts' bounding spheres,
-            // then each one's sphere against the other where it is a box
-            // (a table's bounding sphere is large; its box is not).
-            let cb = pose_b.transform_point(bb.center);
-            let r = ba.radius + bb.radius + CULL_SLACK_M;
-            if ca.distance_squared(cb) > r * r {
+            // then each one's sphere against the other's box (closed form;
+            // a table's bounding sphere is large, its box is not), then
+            // the two boxes (parry's separating-axis test).
+            let rb = b.part_spheres[l].radius;
+            let r = ra + rb + CULL_SLACK_M;
+            if pa.centre.distance_squared(pb.centre) > r * r {
                 continue;
             }
-            let wb = *pose_b * *pb;
-            if let Some(c) = sb.as_cuboid()
-                && !ball_reaches_cuboid(ca, ba.radius + CULL_SLACK_M, &wb, c.half_extents)
+            let box_b = &b.part_boxes[l].1;
+            // (The boxes carry half the slack; the balls the other half.)
+            let (ra_, rb_) = (ra + CULL_SLACK_M / 2.0, rb + CULL_SLACK_M / 2.0);
+            if !ball_reaches_cuboid(pa.centre, ra_, &pb.box_pose, box_b.half_extents)
+                || !ball_reaches_cuboid(pb.centre, rb_, &pa.box_pose, box_a.half_extents)
             {
                 continue;
             }
-            if let Some(c) = sa.as_cuboid()
-                && !ball_reaches_cuboid(cb, bb.radius + CULL_SLACK_M, &wa, c.half_extents)
+            if !intersection_test_cuboid_cuboid(&pa.box_pose.inv_mul(&pb.box_pose), box_a, box_b) {
+                continue;
+            }
+            let sb = &b.parts[l].1;
+            let hb = &b.part_hulls[l];
+            // The convex shapes (a triangle surface's hull stands in for
+            // it): the remembered axis, then GJK.
+            let pos12 = pa.pose.inv_mul(&pb.pose);
+            let (ca_shape, cb_shape) = (ha.as_ref().unwrap_or(sa), hb.as_ref().unwrap_or(sb));
+            let slot = axes.as_deref_mut().map(|s| &mut s[k * b.parts.len() + l]);
+            if let Some(axis) = &slot
+                && separated_along(&pos12, ca_shape.as_ref(), cb_shape.as_ref(), **axis)
             {
                 continue;
             }
-            // A triangle surface: its hull first.
-            if ha.is_some() || hb.is_some() {
-                let ca_shape = ha.as_ref().unwrap_or(sa);
-                let cb_shape = hb.as_ref().unwrap_or(sb);
-                if let Ok(hit) = intersection_test(&wa, ca_shape.as_ref(), &wb, cb_shape.as_ref())
-                    && !hit.intersecting
-                {
-                    continue;
+            let surface = ha.is_some() || hb.is_some();
+            match convex_test(&pos12, ca_shape.as_ref(), cb_shape.as_ref()) {
+                Some((false, axis)) => {
+                    if let (Some(slot), Some(axis)) = (slot, axis) {
+                        *slot = axis;
+                    }
+                    // Convex parts: parry's answer. A surface's hull: a
+                    // cull, so only with the slack (GJK's axis must show
+                    // the gap), else the triangles decide.
+                    let proven = || {
+                        axis.is_some_and(|v| {
+                            separated_along(&pos12, ca_shape.as_ref(), cb_shape.as_ref(), v)
+                        })
+                    };
+                    if !surface || proven() {
+                        continue;
+                    }
                 }
+                // Unsupported shape pairs count as contact (conservative);
+                // the shapes built here are all supported.
+                _ if !surface => return true,
+                _ => {}
             }
-            // Unsupported shape pairs count as contact (conservative); the
-            // shapes built here are all supported.
-            match intersection_test(&wa, sa.as_ref(), &wb, sb.as_ref()) {
+            // A surface whose hull the other part meets: its triangles.
+            match intersection_test(&pa.pose, sa.as_ref(), &pb.pose, sb.as_ref()) {
                 Ok(hit) if !hit.intersecting => {}
                 _ => return true,
             }
         }
     }
     false
+}
+
+/// Parry's intersection test of two convex shapes at `pos12` (the second
+/// in the first's frame), and, when they are apart and parry decides it by
+/// GJK, the direction (first frame) along which GJK found them apart.
+/// The answer is parry's `intersection_test`'s: the same dispatch order
+/// (balls and box pairs in closed form, other support maps by GJK from the
+/// same start). `None`: unsupported.
+fn convex_test(pos12: &Pose, s1: &dyn Shape, s2: &dyn Shape) -> Option<(bool, Option<Vector>)> {
+    let closed_form = s1.as_ball().is_some()
+        || s2.as_ball().is_some()
+        || (s1.as_cuboid().is_some() && s2.as_cuboid().is_some());
+    if !closed_form && let (Some(m1), Some(m2)) = (s1.as_support_map(), s2.as_support_map()) {
+        let (hit, dir) = intersection_test_support_map_support_map_with_params(
+            pos12,
+            m1,
+            m2,
+            &mut VoronoiSimplex::new(),
+            None,
+        );
+        return Some((hit, (!hit).then(|| dir.try_normalize()).flatten()));
+    }
+    DefaultQueryDispatcher
+        .intersection_test(pos12, s1, s2)
+        .ok()
+        .map(|h| (h.intersecting, None))
+}
+
+/// Whether convex `s1` and `s2` (the second at `pos12` in the first's frame)
+/// are more than the cull slack apart along `axis` (first frame; zero: no
+/// axis): the largest extent of `s1` along it and the smallest of `s2`,
+/// each from the shape's support point, leave a gap. A proof of "apart",
+/// as any separating axis is, so it skips only pairs parry finds apart; it
+/// is cheap (two support points) where GJK needs many, and consecutive
+/// configurations of a motion are usually separated along the axis GJK
+/// found for the one before. The axes kept are hints, never answers.
+fn separated_along(pos12: &Pose, s1: &dyn Shape, s2: &dyn Shape, axis: Vector) -> bool {
+    if axis == Vector::ZERO {
+        return false;
+    }
+    let (Some(m1), Some(m2)) = (s1.as_support_map(), s2.as_support_map()) else {
+        return false;
+    };
+    let top1 = axis.dot(m1.local_support_point(axis));
+    let bottom2 = axis.dot(m2.support_point(pos12, -axis));
+    bottom2 - top1 > CULL_SLACK_M
 }
 
 /// Deepest penetration (m, >= 0) between two bodies in contact, or `None`
@@ -518,7 +677,25 @@ pub enum PathFault {
 
 thread_local! {
     static SCRATCH: RefCell<(Vec<f64>, Vec<Transform>)> = const { RefCell::new((Vec::new(), Vec::new())) };
+    /// [`ExactChecker::first_contact`]'s body poses and the world centres
+    /// of the bodies' bounding spheres (each computed once per
+    /// configuration, not once per pair).
+    static BODY_POSES: RefCell<(Vec<Pose>, Vec<Vector>, Vec<Placed>)> =
+        const { RefCell::new((Vec::new(), Vec::new(), Vec::new())) };
+    /// Separating axes that GJK found, per checker (by `axes_id`, the most
+    /// recently used first, at most [`AXES_CHECKERS`]) and part pair: the
+    /// next configuration of a motion is usually apart along the same axis,
+    /// and testing one axis costs two support points (see
+    /// [`separated_along`]). Hints only: an axis skips a pair only when it
+    /// proves the shapes apart at the configuration being checked, so the
+    /// answers never depend on what a thread checked before.
+    static AXES: RefCell<Vec<(u64, Vec<Vector>)>> = const { RefCell::new(Vec::new()) };
 }
+
+/// How many checkers' axes one thread keeps.
+const AXES_CHECKERS: usize = 4;
+
+static NEXT_AXES_ID: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
 /// The exact checker of one planning group of a robot in a scene.
 ///
@@ -551,6 +728,18 @@ pub struct ExactChecker {
     static_contact: Option<(String, String)>,
     acm: AllowedCollisionMatrix,
     motion_resolution_rad: f64,
+    /// Identifies this checker's separating axes in the per-thread store
+    /// (see [`AXES`]); clones share it, as they share the geometry.
+    axes_id: u64,
+    /// Where each pair's axes start in that store (world pairs, then self
+    /// pairs), and how many there are (one per part pair).
+    axis_offsets: Vec<usize>,
+    axis_count: usize,
+    /// Where each robot body's parts start among the placed parts (one
+    /// more entry: their number).
+    part_offsets: Vec<usize>,
+    /// The scene objects' parts, placed (they do not move).
+    placed_objects: Vec<Vec<Placed>>,
 }
 
 /// The default joint-space resolution of [`StateValidator::is_motion_valid`] (rad, or m for prismatic joints).
@@ -619,6 +808,11 @@ impl ExactChecker {
             static_contact: None,
             acm,
             motion_resolution_rad: DEFAULT_MOTION_RESOLUTION_RAD,
+            axes_id: NEXT_AXES_ID.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+            axis_offsets: Vec::new(),
+            axis_count: 0,
+            part_offsets: Vec::new(),
+            placed_objects: Vec::new(),
         };
         let mut static_pairs = Vec::new();
         for (i, b) in checker.geometry.bodies().iter().enumerate() {
@@ -633,6 +827,38 @@ impl ExactChecker {
                 }
             }
         }
+        let bodies = checker.geometry.bodies();
+        let part_pairs = checker
+            .world_pairs
+            .iter()
+            .map(|&(i, k)| bodies[i].parts.len() * checker.objects[k].parts.len())
+            .chain(
+                checker
+                    .self_pairs
+                    .iter()
+                    .map(|&(i, j)| bodies[i].parts.len() * bodies[j].parts.len()),
+            );
+        let mut offsets = Vec::with_capacity(checker.world_pairs.len() + checker.self_pairs.len());
+        let mut count = 0;
+        for n in part_pairs {
+            offsets.push(count);
+            count += n;
+        }
+        (checker.axis_offsets, checker.axis_count) = (offsets, count);
+        let mut part_offsets = vec![0];
+        for b in bodies {
+            part_offsets.push(part_offsets[part_offsets.len() - 1] + b.parts.len());
+        }
+        checker.part_offsets = part_offsets;
+        checker.placed_objects = checker
+            .objects
+            .iter()
+            .map(|o| {
+                let mut placed = Vec::new();
+                o.place(&Pose::IDENTITY, &mut placed);
+                placed
+            })
+            .collect();
         // Fixed links against the scene: once, at any configuration.
         let q0 = chain.mid_configuration();
         let poses = checker.body_poses(&q0)?;
@@ -730,22 +956,67 @@ impl ExactChecker {
         if let Some(c) = &self.static_contact {
             return Some(c.clone());
         }
-        let poses = match self.body_poses(q) {
-            Ok(p) => p,
-            Err(e) => return Some((self.chain.name.clone(), e.to_string())),
-        };
-        let bodies = self.geometry.bodies();
-        for &(i, k) in &self.world_pairs {
-            if parts_touch(&bodies[i], &poses[i], &self.objects[k], &Pose::IDENTITY) {
-                return Some((bodies[i].name.clone(), self.objects[k].name.clone()));
+        BODY_POSES.with(|buffers| {
+            let mut buffers = buffers.borrow_mut();
+            let (poses, centres, placed) = &mut *buffers;
+            let bodies = self.geometry.bodies();
+            poses.resize(bodies.len(), Pose::IDENTITY);
+            if let Err(e) = self.body_poses_into(q, poses) {
+                return Some((self.chain.name.clone(), e.to_string()));
             }
-        }
-        for &(i, j) in &self.self_pairs {
-            if parts_touch(&bodies[i], &poses[i], &bodies[j], &poses[j]) {
-                return Some((bodies[i].name.clone(), bodies[j].name.clone()));
+            centres.clear();
+            centres.extend(
+                bodies
+                    .iter()
+                    .zip(poses.iter())
+                    .map(|(b, p)| p.transform_point(b.sphere.center)),
+            );
+            placed.clear();
+            for (b, p) in bodies.iter().zip(poses.iter()) {
+                b.place(p, placed);
             }
-        }
-        None
+            let parts_of = |i: usize| &placed[self.part_offsets[i]..self.part_offsets[i + 1]];
+            AXES.with(|store| {
+                let mut store = store.borrow_mut();
+                let at = match store.iter().position(|(id, _)| *id == self.axes_id) {
+                    Some(at) => at,
+                    None => {
+                        if store.len() == AXES_CHECKERS {
+                            store.pop();
+                        }
+                        store.push((self.axes_id, vec![Vector::ZERO; self.axis_count]));
+                        store.len() - 1
+                    }
+                };
+                store[..=at].rotate_right(1);
+                let axes = &mut store[0].1;
+                let world = self.world_pairs.len();
+                for (p, &(i, k)) in self.world_pairs.iter().enumerate() {
+                    let (b, o) = (&bodies[i], &self.objects[k]);
+                    let slots = &mut axes[self.axis_offsets[p]..];
+                    if !spheres_apart(b, centres[i], o, o.sphere.center)
+                        && shapes_touch(b, parts_of(i), o, &self.placed_objects[k], Some(slots))
+                    {
+                        return Some((b.name.clone(), o.name.clone()));
+                    }
+                }
+                for (p, &(i, j)) in self.self_pairs.iter().enumerate() {
+                    let slots = &mut axes[self.axis_offsets[world + p]..];
+                    if !spheres_apart(&bodies[i], centres[i], &bodies[j], centres[j])
+                        && shapes_touch(
+                            &bodies[i],
+                            parts_of(i),
+                            &bodies[j],
+                            parts_of(j),
+                            Some(slots),
+                        )
+                    {
+                        return Some((bodies[i].name.clone(), bodies[j].name.clone()));
+                    }
+                }
+                None
+            })
+        })
     }
 
     /// All pairs in contact at `q` (for diagnostics; empty when `q` is malformed).
@@ -967,12 +1238,24 @@ mod tests {
     fn random_body(rng: &mut ChaCha8Rng) -> Body {
         let parts = (0..rng.random_range(1..4))
             .map(|_| {
-                let kind = rng.random_range(0..3);
+                let kind = rng.random_range(0..4);
                 let mut s = || rng.random_range(0.01..0.3);
                 let shape = match kind {
                     0 => SharedShape::cuboid(s(), s(), s()),
                     1 => SharedShape::cylinder(s(), s()),
-                    _ => SharedShape::ball(s()),
+                    2 => SharedShape::ball(s()),
+                    _ => {
+                        let half = Vector::new(s(), s(), s());
+                        let blob: Vec<Vector> = (0..60)
+                            .map(|_| {
+                                let mut u = || rng.random_range(-1.0..1.0);
+                                Vector::new(u(), u(), u()) * half
+                            })
+                            .collect();
+                        SharedShape(std::sync::Arc::new(
+                            ClimbingHull::from_points(&blob).unwrap(),
+                        ))
+                    }
                 };
                 (random_pose(rng, 0.2), shape, None)
             })
@@ -1040,6 +1323,91 @@ mod tests {
             if ours { hits += 1 } else { misses += 1 }
         }
         assert!(hits > 300 && misses > 300, "{hits} hits, {misses} misses");
+    }
+
+    /// The separating axes remembered from one configuration never change
+    /// the answer at the next: bodies of boxes, cylinders, balls and hulls
+    /// (and a non-convex surface) walk in small steps through contact, and
+    /// each is checked on both sides of bisected contact boundaries right
+    /// after the other side primed the axes.
+    #[test]
+    fn remembered_axes_never_change_an_answer() {
+        let (points, triangles) = bumpy_surface();
+        let (mesh, hull) = surface_part(points, &triangles, None).unwrap();
+        let surface = Body::new("surface".into(), 0, vec![(Pose::IDENTITY, mesh, hull)]).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (mut touching, mut apart, mut boundary, mut skipped) = (0, 0, 0, 0usize);
+        for walk in 0..400 {
+            let a = if walk % 4 == 0 {
+                surface.clone()
+            } else {
+                random_body(&mut rng)
+            };
+            let b = random_body(&mut rng);
+            let mut axes = vec![Vector::ZERO; a.parts.len() * b.parts.len()];
+            let check = |axes: &mut [Vector], pose_b: &Pose| {
+                let (mut placed_a, mut placed_b) = (Vec::new(), Vec::new());
+                a.place(&Pose::IDENTITY, &mut placed_a);
+                b.place(pose_b, &mut placed_b);
+                let ours = shapes_touch(&a, &placed_a, &b, &placed_b, Some(axes));
+                assert_eq!(ours, touch_uncull(&a, &Pose::IDENTITY, &b, pose_b));
+                ours
+            };
+            // A straight walk through the middle of `a`, turning as it goes.
+            let dir = random_pose(&mut rng, 1.0).translation.normalize_or_zero();
+            let spin = random_pose(&mut rng, 1.0).translation.normalize_or_zero() * 0.02;
+            let at =
+                |s: f64| Pose::from_parts(dir * s, Rotation::from_scaled_axis(spin * (s * 100.0)));
+            let mut last = None;
+            for step in 0..=240 {
+                let s = -0.6 + 0.005 * f64::from(step);
+                // How often a remembered axis alone proves a part pair apart.
+                let pose_b = at(s);
+                for (k, (pa, sa)) in a.parts.iter().enumerate() {
+                    for (l, (pb, sb)) in b.parts.iter().enumerate() {
+                        let (ca, cb) = (
+                            a.part_hulls[k].as_ref().unwrap_or(sa),
+                            b.part_hulls[l].as_ref().unwrap_or(sb),
+                        );
+                        let pos12 = pa.inv_mul(&(pose_b * *pb));
+                        let axis = axes[k * b.parts.len() + l];
+                        if separated_along(&pos12, ca.as_ref(), cb.as_ref(), axis) {
+                            skipped += 1;
+                        }
+                    }
+                }
+                let hit = check(&mut axes, &pose_b);
+                if hit {
+                    touching += 1
+                } else {
+                    apart += 1
+                }
+                // A change of answer: bisect it, then check each side just
+                // after the other.
+                if let Some((s0, h0)) = last
+                    && h0 != hit
+                {
+                    let (mut lo, mut hi) = (s0, s);
+                    for _ in 0..60 {
+                        let mid = 0.5 * (lo + hi);
+                        if touch_uncull(&a, &Pose::IDENTITY, &b, &at(mid)) == h0 {
+                            lo = mid;
+                        } else {
+                            hi = mid;
+                        }
+                    }
+                    for s in [lo, hi, lo, hi, lo] {
+                        check(&mut axes, &at(s));
+                    }
+                    boundary += 1;
+                }
+                last = Some((s, hit));
+            }
+        }
+        assert!(
+            touching > 2000 && apart > 2000 && boundary > 300 && skipped > 1000,
+            "{touching} touching, {apart} apart, {boundary} boundaries, {skipped} skipped"
+        );
     }
 
     /// The bounding-volume culls of `parts_touch` only ever skip pairs parry

@@ -7,6 +7,18 @@
 //!    a start and a goal configuration and returns a piecewise-linear
 //!    [`JointPath`] whose every edge passed
 //!    [`StateValidator::is_motion_valid`](crate::StateValidator::is_motion_valid).
+//!    [`Planner::plan_lazy`] does the same with two validators that accept
+//!    the same configurations: the trees' motions are checked with a coarse
+//!    one (e.g. [`Confirmed`](crate::world::Confirmed) every 0.1 rad instead
+//!    of every 0.01 rad), and only the edges of the path found with the fine
+//!    one; an edge that fails it is re-planned with the fine checks alone
+//!    between its two ends (and the whole problem is, if that fails). Most
+//!    motions checked while the trees grow never reach the path, so most
+//!    fine points are never checked: on 60 MotionBenchMaker problems with
+//!    Fetch's official meshes (`mbm_bench --limit 15`, `--coarse-resolution
+//!    off` against 0.08 and 0.12 rad, two runs each), the median plan went
+//!    from 61-79 ms to 21-31 ms, every path valid at 0.01 rad. The result's
+//!    guarantee is `plan`'s with the fine validator.
 //! 2. [`shortcut`] shortens it (random shortcuts, then
 //!    [`remove_redundant_vertices`]); [`smooth`] optionally cuts corners.
 //!    Both only ever insert edges that the validator's motion check accepted.

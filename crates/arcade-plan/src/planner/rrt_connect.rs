@@ -357,6 +357,153 @@ impl Planner {
     }
 }
 
+impl Planner {
+    /// Plans from `start` to `goal` with `coarse` growing the trees, then
+    /// makes the path valid for `fine`; see [`plan_lazy_into`](Self::plan_lazy_into).
+    pub fn plan_lazy<C, F>(
+        &mut self,
+        start: &[f64],
+        goal: &[f64],
+        coarse: &C,
+        fine: &F,
+    ) -> Result<Solution, PlanError>
+    where
+        C: StateValidator + ?Sized,
+        F: StateValidator + ?Sized,
+    {
+        let mut path = JointPath::with_capacity(self.dof(), 0);
+        let stats = self.plan_lazy_into(start, goal, coarse, fine, &mut path)?;
+        Ok(Solution { path, stats })
+    }
+
+    /// Lazy motion checks: the direct edge (when
+    /// [`PlannerOptions::try_direct`]) is checked with `fine`; then the trees grow with `coarse` (the same
+    /// configurations as `fine` but its motions checked at a coarser step,
+    /// e.g. [`Confirmed`](crate::world::Confirmed) at 3x the resolution),
+    /// and only the edges of the path found are checked with `fine`. An edge
+    /// `fine` rejects (it grazes something between the coarse points) is
+    /// re-planned with `fine` between its two ends, and the sub-path spliced
+    /// in; if that fails, the whole problem is planned again with `fine`
+    /// alone, in the time left. Either way every edge of the result passed
+    /// `fine.is_motion_valid`, as with [`plan_into`](Self::plan_into) on
+    /// `fine`; most motions a planner checks are tree edges that never reach
+    /// the path, so most of the fine points are never checked.
+    ///
+    /// Seeded and deterministic like `plan_into` (a re-planned edge `k` uses
+    /// the seed `seed + k + 1`). The time limit and iteration cap apply to
+    /// the whole call; the stats count the coarse plan's iterations plus the
+    /// re-plans'. Errors as `plan_into` with `coarse`, which must accept
+    /// the same configurations as `fine` (`is_valid`: only its motion step
+    /// differs), so the start and goal are checked once; the fine motion
+    /// checks of the path test them again, ends included.
+    pub fn plan_lazy_into<C, F>(
+        &mut self,
+        start: &[f64],
+        goal: &[f64],
+        coarse: &C,
+        fine: &F,
+        path: &mut JointPath,
+    ) -> Result<PlanStats, PlanError>
+    where
+        C: StateValidator + ?Sized,
+        F: StateValidator + ?Sized,
+    {
+        let t0 = Instant::now();
+        check_validator_dof(fine.dof(), self.dof())?;
+        let saved = self.options.clone();
+        if saved.try_direct {
+            // The direct edge with the fine checks at once (it is the
+            // answer for most table-top problems): the start and goal
+            // checks, the edge, and no iterations.
+            self.options.max_iterations = 0;
+            let direct = self.plan_into(start, goal, fine, path);
+            self.options.max_iterations = saved.max_iterations;
+            match direct {
+                Ok(stats) => return Ok(stats),
+                Err(PlanError::IterationCap { .. }) => {}
+                Err(e) => return Err(e),
+            }
+            self.options.try_direct = false;
+        }
+        let coarse_plan = self.plan_into(start, goal, coarse, path);
+        self.options = saved.clone();
+        let mut stats = coarse_plan?;
+        let bad: Vec<usize> = (0..path.len().saturating_sub(1))
+            .filter(|&k| {
+                let (a, b) = (path.waypoint(k), path.waypoint(k + 1));
+                a.zip(b).is_none_or(|(a, b)| !fine.is_motion_valid(a, b))
+            })
+            .collect();
+        if bad.is_empty() {
+            stats.elapsed = t0.elapsed();
+            return Ok(stats);
+        }
+        tracing::debug!(
+            edges = bad.len(),
+            "lazy plan: re-planning edges the fine check rejects"
+        );
+        let result = self.repair(path, &bad, fine, t0, &mut stats);
+        let result = match result {
+            Ok(()) => Ok(()),
+            Err(_) => {
+                // The whole problem with the fine checks, in the time left.
+                self.options = saved.clone();
+                self.options.time_limit = saved.time_limit.map(|l| l.saturating_sub(t0.elapsed()));
+                self.options.max_iterations = saved.max_iterations.saturating_sub(stats.iterations);
+                self.plan_into(start, goal, fine, path).map(|s| {
+                    stats.iterations += s.iterations;
+                    stats.start_tree_nodes = s.start_tree_nodes;
+                    stats.goal_tree_nodes = s.goal_tree_nodes;
+                    stats.direct = s.direct;
+                })
+            }
+        };
+        self.options = saved;
+        result?;
+        stats.elapsed = t0.elapsed();
+        Ok(stats)
+    }
+
+    /// Re-plans the edges `bad` of `path` with `fine` (see
+    /// [`plan_lazy_into`](Self::plan_lazy_into)); the options are restored
+    /// by the caller.
+    fn repair<F: StateValidator + ?Sized>(
+        &mut self,
+        path: &mut JointPath,
+        bad: &[usize],
+        fine: &F,
+        t0: Instant,
+        stats: &mut PlanStats,
+    ) -> Result<(), PlanError> {
+        let saved = self.options.clone();
+        let dof = self.dof();
+        let mut out = JointPath::with_capacity(dof, path.len());
+        let mut sub = JointPath::with_capacity(dof, 0);
+        let mut next_bad = bad.iter().copied().peekable();
+        for k in 0..path.len() {
+            let Some(a) = path.waypoint(k) else { break };
+            if next_bad.peek() != Some(&k) {
+                out.push(a);
+                continue;
+            }
+            next_bad.next();
+            let Some(b) = path.waypoint(k + 1) else { break };
+            self.options.seed = saved.seed.wrapping_add(k as u64 + 1);
+            self.options.try_direct = false;
+            self.options.time_limit = saved.time_limit.map(|l| l.saturating_sub(t0.elapsed()));
+            self.options.max_iterations = saved.max_iterations.saturating_sub(stats.iterations);
+            let s = self.plan_into(a, b, fine, &mut sub)?;
+            stats.iterations += s.iterations;
+            // The sub-path from a up to (not including) b, which comes next.
+            for w in sub.waypoints().take(sub.len().saturating_sub(1)) {
+                out.push(w);
+            }
+        }
+        *path = out;
+        Ok(())
+    }
+}
+
 /// Steps from `tree`'s node nearest `target` towards it by at most `range`
 /// and adds the new node if the motion is valid; returns its index.
 #[inline]
