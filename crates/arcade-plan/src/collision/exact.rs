@@ -467,7 +467,9 @@ fn shapes_touch(
             // it): the remembered axis, then GJK.
             let pos12 = pa.pose.inv_mul(&pb.pose);
             let (ca_shape, cb_shape) = (ha.as_ref().unwrap_or(sa), hb.as_ref().unwrap_or(sb));
-            let slot = axes.as_deref_mut().map(|s| &mut s[k * b.parts.len() + l]);
+            let slot = axes
+                .as_deref_mut()
+                .and_then(|s| s.get_mut(k * b.parts.len() + l));
             if let Some(axis) = &slot
                 && separated_along(&pos12, ca_shape.as_ref(), cb_shape.as_ref(), **axis)
             {
@@ -990,10 +992,11 @@ impl ExactChecker {
                 };
                 store[..=at].rotate_right(1);
                 let axes = &mut store[0].1;
+                axes.resize(self.axis_count, Vector::ZERO);
                 let world = self.world_pairs.len();
                 for (p, &(i, k)) in self.world_pairs.iter().enumerate() {
                     let (b, o) = (&bodies[i], &self.objects[k]);
-                    let slots = &mut axes[self.axis_offsets[p]..];
+                    let slots = axes.get_mut(self.axis_offsets[p]..).unwrap_or_default();
                     if !spheres_apart(b, centres[i], o, o.sphere.center)
                         && shapes_touch(b, parts_of(i), o, &self.placed_objects[k], Some(slots))
                     {
@@ -1001,7 +1004,9 @@ impl ExactChecker {
                     }
                 }
                 for (p, &(i, j)) in self.self_pairs.iter().enumerate() {
-                    let slots = &mut axes[self.axis_offsets[world + p]..];
+                    let slots = axes
+                        .get_mut(self.axis_offsets[world + p]..)
+                        .unwrap_or_default();
                     if !spheres_apart(&bodies[i], centres[i], &bodies[j], centres[j])
                         && shapes_touch(
                             &bodies[i],
