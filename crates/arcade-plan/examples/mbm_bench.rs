@@ -100,6 +100,8 @@ struct Args {
     fast_resolution: Option<f64>,
     kernel: Option<Kernel>,
     coarse_resolution: Option<f64>,
+    range: Option<f64>,
+    balance_trees: bool,
 }
 
 /// How the checkers of every world are built.
@@ -138,6 +140,8 @@ fn parse_args() -> Result<Args, BoxError> {
         fast_resolution: None,
         kernel: None,
         coarse_resolution: Some(DEFAULT_COARSE_RESOLUTION_RAD),
+        range: None,
+        balance_trees: PlannerOptions::default().balance_trees,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -162,6 +166,8 @@ fn parse_args() -> Result<Args, BoxError> {
                     v => Some(positive(&flag, v.parse()?)?),
                 }
             }
+            "--range" => a.range = Some(positive(&flag, value()?.parse()?)?),
+            "--no-balance" => a.balance_trees = false,
             "--rates" => a.rates = true,
             "--no-rates" => a.rates = false,
             "--json" => a.json = Some(value()?.into()),
@@ -195,13 +201,15 @@ fn parse_args() -> Result<Args, BoxError> {
                     "mbm_bench [--mbm-dir DIR] [--sets a,b] [--limit N] [--urdf FILE] [--package-dir DIR] \
                      [--srdf FILE] [--time-limit-ms MS] [--seed S] [--planning-resolution RAD] \
                      [--resolution RAD] [--validator auto|confirmed|fast|exact] [--fast-resolution RAD] \
-                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] \
+                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--no-balance] \
                      [--tabletop N] [--no-rates] [--json FILE]\n\
                      --planning-resolution: motion-check joint step of the confirmed/exact validator \
                      (default {DEFAULT_MOTION_RESOLUTION_RAD} rad); --resolution: joint step of the \
                      exact re-validation of every returned path (default: the planning validator's); \
                      --coarse-resolution: motion step of the trees of lazy plans (default \
-                     {DEFAULT_COARSE_RESOLUTION_RAD} rad; off: plan at the planning resolution)"
+                     {DEFAULT_COARSE_RESOLUTION_RAD} rad; off: plan at the planning resolution); --range: \
+                     the planner's longest extension step (default: PlannerOptions' default); --no-balance: \
+                     the trees take turns instead of the smaller one extending"
                 );
                 std::process::exit(0);
             }
@@ -551,6 +559,8 @@ fn plan_one(
             let bounds = Bounds::from_joint_limits(chain.joints().iter().map(|j| &j.limits))?;
             let options = PlannerOptions {
                 time_limit: Some(args.time_limit),
+                range: args.range.unwrap_or(PlannerOptions::default().range),
+                balance_trees: args.balance_trees,
                 ..PlannerOptions::default()
             };
             e.insert(Planner::new(bounds, options)?)
@@ -948,6 +958,8 @@ fn run() -> Result<(), BoxError> {
             "resolution": recheck,
             "planning_resolution": args.planning_resolution,
             "coarse_resolution": args.coarse_resolution,
+            "range": args.range.unwrap_or(PlannerOptions::default().range),
+            "balance_trees": args.balance_trees,
             "validator": args.validator,
             "seed": args.seed,
         }),

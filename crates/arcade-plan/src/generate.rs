@@ -33,6 +33,12 @@
 //!    [`crate::world::Confirmed`] it tests the very points planning accepted,
 //!    so it cannot reject a path planning accepted unless the sphere model
 //!    were not conservative ([`FailureReason::ExactCheck`] counts such cases).
+//!    [`Generator::candidate`] and [`Generator::batch`] re-validate every
+//!    candidate; [`Generator::candidate_unverified`] leaves it to
+//!    [`Generator::verify`], which the scale loop calls on the candidates DTW
+//!    accepts only (the only ones it uses: 100 of 8284 in `arcade-cli scale
+//!    --beta 0.95`, where re-validating all of them took 10 of the 15
+//!    thread-seconds of generation).
 //! 5. **Timing**: straight segments with parabolic blends through the
 //!    corners ([`parameterize_blended`]), within the joints' velocity and
 //!    acceleration limits (scaled by [`GenerateOptions::velocity_scale`]),
@@ -433,12 +439,52 @@ impl<'a> Generator<'a> {
             .collect()
     }
 
-    /// Candidate `index` of the run seeded `seed`.
+    /// Candidate `index` of the run seeded `seed`, its path re-validated
+    /// exactly ([`verify`](Self::verify)).
     pub fn candidate(
         &self,
         seed: u64,
         index: u64,
     ) -> std::result::Result<Demonstration, FailureReason> {
+        let candidate = self.candidate_unverified(seed, index)?;
+        self.verify(&candidate)?;
+        Ok(candidate.demo)
+    }
+
+    /// [`batch`](Self::batch) without the exact re-validation: the caller
+    /// [`verify`](Self::verify)s the candidates it uses.
+    pub fn batch_unverified(
+        &self,
+        seed: u64,
+        range: Range<u64>,
+    ) -> Vec<(u64, std::result::Result<Unverified, FailureReason>)> {
+        range
+            .into_par_iter()
+            .map(|i| (i, self.candidate_unverified(seed, i)))
+            .collect()
+    }
+
+    /// Step 4 (module docs): the exact re-validation of a candidate's path
+    /// with [`ExactChecker::check_path`] at
+    /// [`revalidation_resolution_rad`](Self::revalidation_resolution_rad).
+    /// Errors: [`FailureReason::ExactCheck`] with the first failing edge.
+    pub fn verify(&self, candidate: &Unverified) -> std::result::Result<(), FailureReason> {
+        let t_exact = Instant::now();
+        let verts: Vec<Vec<f64>> = candidate.path.waypoints().map(<[f64]>::to_vec).collect();
+        let checked = self
+            .exact
+            .check_path(&verts, self.revalidation_resolution_rad);
+        add_elapsed(&self.times.exact, t_exact);
+        checked.map_err(|e| FailureReason::ExactCheck { edge: e.segment })
+    }
+
+    /// Candidate `index` of the run seeded `seed` before the exact
+    /// re-validation of its path: steps 1-3 and 5-6 of the module docs.
+    pub fn candidate_unverified(
+        &self,
+        seed: u64,
+        index: u64,
+    ) -> std::result::Result<Unverified, FailureReason> {
         let mut rng = candidate_rng(seed, index);
         let t_ik = Instant::now();
         let demo = self.demo;
@@ -547,16 +593,7 @@ impl<'a> Generator<'a> {
             detail: e.to_string(),
         })?;
         add_elapsed(&self.times.plan, t_plan);
-        // 4. Exact re-validation of the whole path, at the planning resolution.
-        let t_exact = Instant::now();
-        let verts: Vec<Vec<f64>> = path.waypoints().map(<[f64]>::to_vec).collect();
-        if let Err(e) = self
-            .exact
-            .check_path(&verts, self.revalidation_resolution_rad)
-        {
-            return Err(FailureReason::ExactCheck { edge: e.segment });
-        }
-        add_elapsed(&self.times.exact, t_exact);
+        // 4. The exact re-validation of the whole path is `verify`'s.
         // 5. Timing, with rests where the gripper switches.
         let t_timing = Instant::now();
         let stops: Vec<usize> = waypoints
@@ -664,16 +701,30 @@ impl<'a> Generator<'a> {
             waypoint_indices: waypoints,
             key_pose_indices,
         };
-        Ok(Demonstration {
-            meta,
-            joint_names: demo.joint_names.clone(),
-            times_s,
-            joints,
-            ee_poses,
-            gripper_closed,
-            finger_opening_m: None,
+        Ok(Unverified {
+            demo: Demonstration {
+                meta,
+                joint_names: demo.joint_names.clone(),
+                times_s,
+                joints,
+                ee_poses,
+                gripper_closed,
+                finger_opening_m: None,
+            },
+            path,
         })
     }
+}
+
+/// A candidate whose path has not been re-validated exactly yet
+/// ([`Generator::candidate_unverified`]); use it only after
+/// [`Generator::verify`] accepted it.
+#[derive(Clone, Debug)]
+pub struct Unverified {
+    /// The candidate demonstration.
+    pub demo: Demonstration,
+    /// The joint path it was timed from (every waypoint a vertex).
+    pub path: JointPath,
 }
 
 fn random_in_ball<R: Rng + ?Sized>(rng: &mut R) -> Vector3<f64> {

@@ -2,8 +2,9 @@
 //! candidates are collision-free by the exact checker, keep the demo's key
 //! poses and gripper switches, respect the joint limits, differ from each
 //! other, and are the same for any thread count; the scale loop keeps the
-//! first accepted candidates in index order whatever the batch size, and a
-//! resumed run equals an uninterrupted one.
+//! first accepted candidates in index order whatever the batch size,
+//! re-validates exactly the ones DTW accepts, and a resumed run equals an
+//! uninterrupted one.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, missing_docs)]
 
@@ -18,6 +19,8 @@ use arcade_core::scene::{Scene, SceneObject, SceneShape};
 use arcade_core::task::{Task, TaskKind};
 use arcade_core::{KinematicChain, Robot};
 use arcade_dtw::{Series, Validator};
+use arcade_plan::StateValidator;
+use arcade_plan::collision::ExactChecker;
 use arcade_plan::generate::{FailureReason, GenerateOptions, Generator};
 use arcade_plan::review::KeyPoseRule;
 use arcade_plan::scale::{
@@ -171,14 +174,7 @@ fn candidates_are_the_same_for_any_thread_count() {
     let s = setup(TaskKind::Reach);
     let world = World::new(&s.robot, &s.chain, &s.scene, None).unwrap();
     let planning = world.planning_validator();
-    let generator = Generator::new(
-        &s.chain,
-        &s.demo,
-        &planning,
-        &world.exact,
-        GenerateOptions::default(),
-    )
-    .unwrap();
+    let generator = default_generator(&s, &planning, &world.exact);
     let run = |threads: usize| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -214,14 +210,7 @@ fn a_blocked_waypoint_is_a_counted_failure_with_its_reason() {
     });
     let world = World::new(&s.robot, &s.chain, &s.scene, None).unwrap();
     let planning = world.planning_validator();
-    let generator = Generator::new(
-        &s.chain,
-        &s.demo,
-        &planning,
-        &world.exact,
-        GenerateOptions::default(),
-    )
-    .unwrap();
+    let generator = default_generator(&s, &planning, &world.exact);
     for (_, r) in generator.batch(0, 0..3) {
         match r {
             Err(FailureReason::WaypointInCollision { waypoint }) => {
@@ -232,6 +221,22 @@ fn a_blocked_waypoint_is_a_counted_failure_with_its_reason() {
             other => panic!("expected a blocked waypoint, got {other:?}"),
         }
     }
+}
+
+/// The generator of `s` with the default options.
+fn default_generator<'a>(
+    s: &'a Setup,
+    planning: &'a dyn StateValidator,
+    exact: &'a ExactChecker,
+) -> Generator<'a> {
+    Generator::new(
+        &s.chain,
+        &s.demo,
+        planning,
+        exact,
+        GenerateOptions::default(),
+    )
+    .unwrap()
 }
 
 fn accepted_and_validator(
@@ -260,14 +265,7 @@ fn the_scale_loop_keeps_the_first_accepted_in_index_order_for_any_batch_size() {
     let s = setup(TaskKind::Reach);
     let world = World::new(&s.robot, &s.chain, &s.scene, None).unwrap();
     let planning = world.planning_validator();
-    let generator = Generator::new(
-        &s.chain,
-        &s.demo,
-        &planning,
-        &world.exact,
-        GenerateOptions::default(),
-    )
-    .unwrap();
+    let generator = default_generator(&s, &planning, &world.exact);
     let (_, validator) = accepted_and_validator(&generator, &s.demo);
     let stop = AtomicBool::new(false);
     let run = |batch: usize, target: usize| {
@@ -323,14 +321,7 @@ fn an_interrupted_then_resumed_run_equals_one_run() {
     let s = setup(TaskKind::Reach);
     let world = World::new(&s.robot, &s.chain, &s.scene, None).unwrap();
     let planning = world.planning_validator();
-    let generator = Generator::new(
-        &s.chain,
-        &s.demo,
-        &planning,
-        &world.exact,
-        GenerateOptions::default(),
-    )
-    .unwrap();
+    let generator = default_generator(&s, &planning, &world.exact);
     let (accepted, _) = accepted_and_validator(&generator, &s.demo);
     let meta = arcade_core::demo::DatasetMeta {
         robot: s.robot.name.clone(),
@@ -408,4 +399,98 @@ fn an_interrupted_then_resumed_run_equals_one_run() {
         .unwrap()
         .to_string();
     assert!(e.contains("another run"), "{e}");
+}
+
+#[test]
+fn the_scale_loop_re_validates_the_accepted_candidates_exactly() {
+    let s = setup(TaskKind::Reach);
+    let world = World::new(&s.robot, &s.chain, &s.scene, None).unwrap();
+    let planning = world.planning_validator();
+    let generator = default_generator(&s, &planning, &world.exact);
+    let (_, validator) = accepted_and_validator(&generator, &s.demo);
+    let options = ScaleOptions {
+        seed: 0,
+        target: usize::MAX,
+        first_index: 8,
+        end_index: 40,
+        batch_size: 8,
+    };
+    let stop = AtomicBool::new(false);
+    let scale = |generator: &Generator<'_>| {
+        let mut kept = Vec::new();
+        let (p, _) = run_scale(
+            generator,
+            &validator,
+            &options,
+            &stop,
+            |d| {
+                kept.push(d.meta.candidate_index.unwrap());
+                Ok(())
+            },
+            |_| {},
+        )
+        .unwrap();
+        (kept, p)
+    };
+    // The expectation: every candidate re-validated first (`batch`), then DTW.
+    let verified: Vec<(u64, Demonstration)> = generator
+        .batch(0, 8..40)
+        .into_iter()
+        .filter_map(|(i, r)| r.ok().map(|d| (i, d)))
+        .collect();
+    let data: Vec<Vec<f64>> = verified.iter().map(|(_, d)| state_series(d)).collect();
+    let series: Vec<Series<'_>> = data
+        .iter()
+        .map(|d| Series::new(d, s.demo.dof() + 1).unwrap())
+        .collect();
+    let indices: Vec<u64> = verified.iter().map(|(i, _)| *i).collect();
+    let accepted: Vec<u64> = validator
+        .validate_indexed(&series, 0, &indices)
+        .unwrap()
+        .into_iter()
+        .filter(|d| d.accepted)
+        .map(|d| d.index)
+        .collect();
+    assert!(!accepted.is_empty() && accepted.len() < indices.len());
+    let (kept, p) = scale(&generator);
+    assert_eq!(kept, accepted);
+    assert_eq!(p.generated, verified.len() as u64);
+
+    // The same candidates, re-validated against a scene where a box sits
+    // where the reach goes farthest from its start: every accepted one
+    // fails the exact check and is
+    // counted, none is kept; the rejected ones are not re-validated.
+    let mut blocked = s.scene.clone();
+    let start = s.demo.ee_poses[0].trans;
+    let end = s
+        .demo
+        .ee_poses
+        .iter()
+        .map(|p| p.trans)
+        .max_by(|a, b| (a - start).norm().total_cmp(&(b - start).norm()))
+        .unwrap();
+    blocked.objects.push(SceneObject {
+        name: "block".into(),
+        shape: SceneShape::Box {
+            size: [0.1, 0.1, 0.1],
+        },
+        position: [end.x, end.y, end.z],
+        orientation_wxyz: [1.0, 0.0, 0.0, 0.0],
+        task_object: false,
+    });
+    let blocked_world = World::new(&s.robot, &s.chain, &blocked, None).unwrap();
+    let checked_elsewhere = default_generator(&s, &planning, &blocked_world.exact);
+    let unverified = generator.candidate_unverified(0, accepted[0]).unwrap();
+    assert!(generator.verify(&unverified).is_ok());
+    assert!(matches!(
+        checked_elsewhere.verify(&unverified),
+        Err(FailureReason::ExactCheck { .. })
+    ));
+    let (kept, p) = scale(&checked_elsewhere);
+    assert!(kept.is_empty());
+    assert_eq!(
+        p.failed.get("exact_check").copied(),
+        Some(accepted.len() as u64)
+    );
+    assert_eq!(p.rejected, (verified.len() - accepted.len()) as u64);
 }

@@ -309,12 +309,51 @@ fn enclosed_goal_hits_the_iteration_cap() {
             ..
         } => {
             assert_eq!(iterations, 2000);
-            assert!(start_tree_nodes > 100);
-            assert!(goal_tree_nodes >= 1);
+            // Both trees grew (balanced: the trapped goal tree most).
+            assert!(start_tree_nodes > 10, "{start_tree_nodes}");
+            assert!(goal_tree_nodes > 10, "{goal_tree_nodes}");
         }
         other => panic!("expected IterationCap, got {other:?}"),
     }
     assert!(err.to_string().contains("2000 iterations"), "{err}");
+}
+
+/// Tree sizes when `enclosed_goal` hits a 2000-iteration cap.
+fn enclosed_tree_sizes(seed: u64, balance_trees: bool) -> (usize, usize) {
+    let opts = PlannerOptions {
+        max_iterations: 2000,
+        balance_trees,
+        ..options(seed)
+    };
+    let mut planner = Planner::new(cube(2, 1.0), opts).unwrap();
+    match planner.plan(&[-0.5, -0.5], &[0.5, 0.5], &enclosed_goal()) {
+        Err(PlanError::IterationCap {
+            start_tree_nodes,
+            goal_tree_nodes,
+            ..
+        }) => (start_tree_nodes, goal_tree_nodes),
+        other => panic!("expected IterationCap, got {other:?}"),
+    }
+}
+
+#[test]
+fn balanced_trees_extend_the_smaller_tree() {
+    for seed in 0..5 {
+        let (start_turns, goal_turns) = enclosed_tree_sizes(seed, false);
+        let (start_balanced, goal_balanced) = enclosed_tree_sizes(seed, true);
+        // The trapped goal tree is the smaller one: balanced, it is extended
+        // in (nearly) every iteration, not every other one, and the start
+        // tree grows only by connecting towards it.
+        assert!(goal_turns < start_turns, "seed {seed}");
+        assert!(
+            goal_balanced > goal_turns,
+            "seed {seed}: goal tree {goal_balanced} balanced vs {goal_turns} taking turns"
+        );
+        assert!(
+            start_balanced < start_turns,
+            "seed {seed}: start tree {start_balanced} balanced vs {start_turns} taking turns"
+        );
+    }
 }
 
 #[test]
@@ -1106,4 +1145,37 @@ fn lazy_plans_report_an_invalid_start_or_goal_of_the_fine_check() {
         planner.plan_lazy(&[-0.9, -0.9], &on_wall, &coarse, &world),
         Err(PlanError::InvalidGoal(InvalidState::InCollision))
     ));
+}
+
+#[test]
+fn lazy_plans_that_run_out_report_the_whole_plans_numbers() {
+    let world = thin_walls();
+    let coarse = Sampled::quarter(&world);
+    let (start, goal) = ([-0.9, -0.9], [0.9, 0.9]);
+    let (mut capped, mut solved) = (0, 0);
+    for seed in 0..5 {
+        for cap in [
+            1, 2, 3, 5, 8, 13, 20, 30, 50, 80, 120, 200, 300, 500, 800, 1200, 2000, 5000,
+        ] {
+            let opts = PlannerOptions {
+                max_iterations: cap,
+                ..options(seed)
+            };
+            let mut planner = Planner::new(cube(2, 1.0), opts).unwrap();
+            match planner.plan_lazy(&start, &goal, &coarse, &world) {
+                // The cap is the whole plan's (trees, repairs and re-plan
+                // together), and so is the count the error carries.
+                Err(PlanError::IterationCap { iterations, .. }) => {
+                    assert_eq!(iterations, cap, "seed {seed}");
+                    capped += 1;
+                }
+                Ok(s) => {
+                    assert!(s.stats.iterations <= cap, "seed {seed}, cap {cap}");
+                    solved += 1;
+                }
+                Err(other) => panic!("seed {seed}, cap {cap}: {other}"),
+            }
+        }
+    }
+    assert!(capped > 0 && solved > 0, "{capped} capped, {solved} solved");
 }

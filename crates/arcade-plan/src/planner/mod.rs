@@ -36,19 +36,41 @@
 //! active tree one step (at most [`PlannerOptions::range`], Euclidean in joint
 //! space) from its nearest node towards the sample, then *connects* the other
 //! tree towards the new node by repeated steps until it reaches it (the trees
-//! meet: a path) or a motion check fails. The trees then swap roles. Before any
+//! meet: a path) or a motion check fails. The smaller tree is the one that
+//! extends next ([`PlannerOptions::balance_trees`], default; trees of equal
+//! size, or the option off, take turns as in the original algorithm): a tree
+//! trapped in a narrow region, such as the goal tree of a goal inside a
+//! shelf, then extends in nearly every iteration while the free one grows
+//! only towards it. On the 400 MotionBenchMaker problems with Fetch's
+//! official meshes (`mbm_bench --tabletop 0 --urdf ... --srdf ...`, one run
+//! each, same build, `--no-balance` for the turns) this took the solved count
+//! from 369 to 391 (bookshelves 76 to 91), the median plan from 25 to 17 ms
+//! and the 95th percentile from 331 to 158 ms; before it, the start tree of a
+//! bookshelf problem that timed out held 11 117 nodes and the goal tree 291.
+//! Before any
 //! of this the start and goal are checked (finite, inside the bounds, valid)
 //! and the direct edge start -> goal is tried, which solves many table-top
 //! problems without a tree.
 //!
 //! Each tree is one flat `Vec<f64>` of node coordinates with a parallel
-//! `Vec<usize>` of parent indices. Nearest neighbours come from a tight linear
-//! scan over that flat array (squared distances, no square roots, no
-//! indirection). RRT-Connect's trees stay small on these problems: on the 7-D
-//! benchmark (`cargo bench -p arcade-plan --bench planner`) the two trees hold
-//! 21-46 nodes together at the median and under 100 at the 95th percentile,
-//! where a scan costs tens of nanoseconds and a KD-tree or GNAT would only add
-//! bookkeeping; revisit if trees reach thousands of nodes. The [`Planner`]
+//! `Vec<usize>` of parent indices. Nearest neighbours come from a linear scan
+//! over a second copy of the coordinates, in blocks of 8 nodes stored
+//! dimension by dimension, so that one pass computes 8 squared distances in
+//! SIMD registers (AVX2 where the CPU has it, detected at run time; the
+//! compiler's baseline otherwise). Each distance is summed over the
+//! coordinates in the same order as a node-by-node scan and the first node
+//! of the least distance wins, so the answer is that scan's, bit for bit (a
+//! unit test compares them). Why a scan and not a KD-tree or GNAT: the trees
+//! stay small, hundreds of nodes on the hardest MotionBenchMaker problems
+//! with balanced trees, where a blocked scan costs well under a microsecond
+//! and a tree structure adds bookkeeping to every insertion; in a profile of
+//! 12 bookshelf problems (the largest trees) the scan is 2% of the samples.
+//! Before the trees were balanced, lazy plans grew trees of 10 000 nodes
+//! and more, and the scan node by node was 25% of a bookshelf profile;
+//! blocking it cut 10-14% of the total planning time of 39 problems, the
+//! same plans (`mbm_bench --limit 15 --sets
+//! box_fetch,table_pick_fetch,bookshelf_small_fetch`, two alternating runs).
+//! Revisit if trees reach tens of thousands of nodes. The [`Planner`]
 //! keeps its trees and scratch buffers between calls, so after the first plan
 //! neither iterations nor plans allocate (unless a tree outgrows every
 //! earlier one; a test counts allocations), and [`Planner::plan_into`] writes

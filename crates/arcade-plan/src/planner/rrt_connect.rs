@@ -14,7 +14,10 @@ use crate::validity::StateValidator;
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlannerOptions {
     /// Most iterations (one sample, one extend, one connect each) before
-    /// [`PlanError::IterationCap`]. Default 100 000.
+    /// [`PlanError::IterationCap`]. Default 1 000 000: with
+    /// [`time_limit`](Self::time_limit) at its default, the time limit is
+    /// the one that binds (100 000 iterations took as little as 0.35 s on
+    /// MotionBenchMaker problems where nearly every extension fails).
     pub max_iterations: usize,
     /// Wall-clock limit before [`PlanError::Timeout`]; `None` for no limit.
     /// Default 1 s.
@@ -33,18 +36,24 @@ pub struct PlannerOptions {
     /// Nodes to preallocate per tree. Trees grow past it if they need to.
     /// Default 4096.
     pub initial_tree_capacity: usize,
+    /// Extend the smaller tree each iteration (and connect the larger one
+    /// to it) instead of letting the trees take turns; equal sizes take
+    /// turns. Default true: see the [module docs](super) for what it
+    /// measured.
+    pub balance_trees: bool,
 }
 
 impl Default for PlannerOptions {
     fn default() -> Self {
         Self {
-            max_iterations: 100_000,
+            max_iterations: 1_000_000,
             time_limit: Some(Duration::from_secs(1)),
             range: 0.5,
             seed: 0,
             try_direct: true,
             bounds_tolerance: 1e-5,
             initial_tree_capacity: 4096,
+            balance_trees: true,
         }
     }
 }
@@ -97,13 +106,25 @@ pub struct Solution {
     pub stats: PlanStats,
 }
 
-/// One tree: flat node coordinates and parent indices.
+/// One tree: flat node coordinates and parent indices, and the same
+/// coordinates again in blocks of [`NN_LANES`] nodes stored dimension by
+/// dimension for the nearest-neighbour scan.
 #[derive(Clone, Debug)]
 struct Tree {
     dof: usize,
     nodes: Vec<f64>,
     parents: Vec<usize>,
+    /// Block `b` holds nodes `b * NN_LANES ..`: coordinate `k` of its node
+    /// `j` at `(b * dof + k) * NN_LANES + j`; lanes past the last node hold
+    /// `+inf`, so their distance is `+inf` and never the nearest.
+    blocks: Vec<f64>,
+    /// Whether the scan may use AVX2 (detected once, at construction).
+    avx2: bool,
 }
+
+/// Nodes per block of the nearest-neighbour scan: two AVX2 registers of
+/// `f64`, four SSE2 ones.
+const NN_LANES: usize = 8;
 
 /// Parent of a root.
 const ROOT: usize = usize::MAX;
@@ -114,12 +135,15 @@ impl Tree {
             dof,
             nodes: Vec::with_capacity(dof * capacity),
             parents: Vec::with_capacity(capacity),
+            blocks: Vec::with_capacity(dof * capacity.div_ceil(NN_LANES) * NN_LANES),
+            avx2: avx2_available(),
         }
     }
 
     fn reset(&mut self, root: &[f64]) {
         self.nodes.clear();
         self.parents.clear();
+        self.blocks.clear();
         self.add(root, ROOT);
     }
 
@@ -134,25 +158,87 @@ impl Tree {
 
     #[inline]
     fn add(&mut self, q: &[f64], parent: usize) -> usize {
+        let i = self.parents.len();
         self.nodes.extend_from_slice(q);
         self.parents.push(parent);
-        self.parents.len() - 1
+        let (block, lane) = (i / NN_LANES, i % NN_LANES);
+        if lane == 0 {
+            self.blocks
+                .resize(self.blocks.len() + self.dof * NN_LANES, f64::INFINITY);
+        }
+        let base = block * self.dof * NN_LANES + lane;
+        for (k, &x) in q.iter().enumerate() {
+            self.blocks[base + k * NN_LANES] = x;
+        }
+        i
     }
 
-    /// Index of and squared distance to the node nearest `q`: a linear scan.
+    /// Index of and squared distance to the node nearest `q`: a linear scan,
+    /// [`NN_LANES`] nodes at a time. Each node's squared distance is summed
+    /// over the coordinates in order, as [`distance_squared`] sums it, and
+    /// the first node of the smallest distance wins, so the answer is the one
+    /// of a node-by-node scan, bit for bit (a unit test compares them).
     #[inline]
     fn nearest(&self, q: &[f64]) -> (usize, f64) {
-        let mut best = 0;
-        let mut best_d2 = f64::INFINITY;
-        for (i, node) in self.nodes.chunks_exact(self.dof).enumerate() {
-            let d2 = distance_squared(node, q);
-            if d2 < best_d2 {
-                best_d2 = d2;
-                best = i;
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU has AVX2.
+            return unsafe { nearest_avx2(&self.blocks, q) };
+        }
+        nearest_blocks(&self.blocks, q)
+    }
+}
+
+/// Whether this CPU runs the AVX2 scan.
+fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`nearest_blocks`] compiled for AVX2 (the same arithmetic: no FMA).
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn nearest_avx2(blocks: &[f64], q: &[f64]) -> (usize, f64) {
+    nearest_blocks(blocks, q)
+}
+
+/// The scan of [`Tree::nearest`] over `blocks` (see [`Tree::blocks`]).
+#[inline(always)]
+fn nearest_blocks(blocks: &[f64], q: &[f64]) -> (usize, f64) {
+    let mut best = 0;
+    let mut best_d2 = f64::INFINITY;
+    let dof = q.len();
+    if dof == 0 {
+        return (0, 0.0);
+    }
+    for (b, block) in blocks.chunks_exact(dof * NN_LANES).enumerate() {
+        let mut d2 = [0.0f64; NN_LANES];
+        for (column, &x) in block.chunks_exact(NN_LANES).zip(q) {
+            for (d, &c) in d2.iter_mut().zip(column) {
+                let t = c - x;
+                *d += t * t;
             }
         }
-        (best, best_d2)
+        let least = d2.iter().fold(f64::INFINITY, |m, &d| m.min(d));
+        if least < best_d2 {
+            for (j, &d) in d2.iter().enumerate() {
+                if d < best_d2 {
+                    best_d2 = d;
+                    best = b * NN_LANES + j;
+                }
+            }
+        }
     }
+    (best, best_d2)
 }
 
 /// Whether the start or the goal tree is the active one.
@@ -313,7 +399,13 @@ impl Planner {
             for ((s, lo), hi) in sample.iter_mut().zip(bounds.lower()).zip(bounds.upper()) {
                 *s = lo + rng.random::<f64>() * (hi - lo);
             }
-            let forward = side == Side::Start;
+            // The smaller tree extends (balanced); equal sizes, or
+            // `balance_trees` off: the trees take turns.
+            let forward = if options.balance_trees && start_tree.len() != goal_tree.len() {
+                start_tree.len() < goal_tree.len()
+            } else {
+                side == Side::Start
+            };
             let (active, other) = if forward {
                 (&mut *start_tree, &mut *goal_tree)
             } else {
@@ -450,12 +542,15 @@ impl Planner {
                 self.options = saved.clone();
                 self.options.time_limit = saved.time_limit.map(|l| l.saturating_sub(t0.elapsed()));
                 self.options.max_iterations = saved.max_iterations.saturating_sub(stats.iterations);
-                self.plan_into(start, goal, fine, path).map(|s| {
-                    stats.iterations += s.iterations;
-                    stats.start_tree_nodes = s.start_tree_nodes;
-                    stats.goal_tree_nodes = s.goal_tree_nodes;
-                    stats.direct = s.direct;
-                })
+                let before = stats.iterations;
+                self.plan_into(start, goal, fine, path)
+                    .map(|s| {
+                        stats.iterations += s.iterations;
+                        stats.start_tree_nodes = s.start_tree_nodes;
+                        stats.goal_tree_nodes = s.goal_tree_nodes;
+                        stats.direct = s.direct;
+                    })
+                    .map_err(|e| whole_plan(e, t0, before))
             }
         };
         self.options = saved;
@@ -492,7 +587,19 @@ impl Planner {
             self.options.try_direct = false;
             self.options.time_limit = saved.time_limit.map(|l| l.saturating_sub(t0.elapsed()));
             self.options.max_iterations = saved.max_iterations.saturating_sub(stats.iterations);
-            let s = self.plan_into(a, b, fine, &mut sub)?;
+            let s = match self.plan_into(a, b, fine, &mut sub) {
+                Ok(s) => s,
+                Err(e) => {
+                    // What the failed re-plan used counts against the budget
+                    // of the whole plan.
+                    if let PlanError::Timeout { iterations, .. }
+                    | PlanError::IterationCap { iterations, .. } = e
+                    {
+                        stats.iterations += iterations;
+                    }
+                    return Err(e);
+                }
+            };
             stats.iterations += s.iterations;
             // The sub-path from a up to (not including) b, which comes next.
             for w in sub.waypoints().take(sub.len().saturating_sub(1)) {
@@ -501,6 +608,37 @@ impl Planner {
         }
         *path = out;
         Ok(())
+    }
+}
+
+/// `e`, from a re-plan after `before` iterations of a lazy plan that began
+/// at `t0`, with the whole plan's elapsed time and iterations when it ran out
+/// of either.
+fn whole_plan(e: PlanError, t0: Instant, before: usize) -> PlanError {
+    match e {
+        PlanError::Timeout {
+            iterations,
+            start_tree_nodes,
+            goal_tree_nodes,
+            ..
+        } => PlanError::Timeout {
+            elapsed: t0.elapsed(),
+            iterations: before.saturating_add(iterations),
+            start_tree_nodes,
+            goal_tree_nodes,
+        },
+        PlanError::IterationCap {
+            iterations,
+            start_tree_nodes,
+            goal_tree_nodes,
+            ..
+        } => PlanError::IterationCap {
+            iterations: before.saturating_add(iterations),
+            elapsed: t0.elapsed(),
+            start_tree_nodes,
+            goal_tree_nodes,
+        },
+        other => other,
     }
 }
 
@@ -590,4 +728,50 @@ fn write_path(start: &Tree, start_end: usize, goal: &Tree, goal_end: usize, path
         i = goal.parents[i];
     }
     // At least two waypoints: the extended tree's new node is never its root.
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The node-by-node scan the blocked one replaces.
+    fn nearest_one_by_one(tree: &Tree, q: &[f64]) -> (usize, f64) {
+        let mut best = (0, f64::INFINITY);
+        for i in 0..tree.len() {
+            let d2 = distance_squared(tree.node(i), q);
+            if d2 < best.1 {
+                best = (i, d2);
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn blocked_nearest_is_the_node_by_node_nearest_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        for dof in [1, 3, 7, 8, 9] {
+            let mut tree = Tree::with_capacity(dof, 4);
+            let root: Vec<f64> = (0..dof).map(|_| rng.random_range(-3.0..3.0)).collect();
+            tree.reset(&root);
+            for n in 1..70 {
+                // Coarse values make ties (equal distances) common.
+                let q: Vec<f64> = (0..dof)
+                    .map(|_| f64::from(rng.random_range(-4i8..4)) * 0.5)
+                    .collect();
+                let node: Vec<f64> = if n % 5 == 0 {
+                    tree.node(n / 2).to_vec() // duplicates: exact ties
+                } else {
+                    (0..dof)
+                        .map(|_| f64::from(rng.random_range(-4i8..4)) * 0.5)
+                        .collect()
+                };
+                tree.add(&node, n - 1);
+                let (i, d2) = tree.nearest(&q);
+                let (j, e2) = nearest_one_by_one(&tree, &q);
+                assert_eq!((i, d2.to_bits()), (j, e2.to_bits()), "dof {dof}, {n} nodes");
+                let portable = nearest_blocks(&tree.blocks, &q);
+                assert_eq!((portable.0, portable.1.to_bits()), (j, e2.to_bits()));
+            }
+        }
+    }
 }
