@@ -66,7 +66,8 @@
 //! and a tree structure adds bookkeeping to every insertion; in a profile of
 //! 12 bookshelf problems (the largest trees) the scan is 2% of the samples.
 //! Before the trees were balanced, lazy plans grew trees of 10 000 nodes
-//! and more, and the scan node by node was 25% of a bookshelf profile;
+//! and more: the scan node by node was about 16% of a profile of 24
+//! problems, and the blocked scan still 25% of a bookshelf profile;
 //! blocking it cut 10-14% of the total planning time of 39 problems, the
 //! same plans (`mbm_bench --limit 15 --sets
 //! box_fetch,table_pick_fetch,bookshelf_small_fetch`, two alternating runs).
