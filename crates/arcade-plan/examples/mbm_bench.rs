@@ -18,7 +18,8 @@
 //! points the spheres flag), so a disagreement there would be a bug (a sphere
 //! model that is not conservative, or sampling that differs). Planning time is the
 //! wall-clock time of `Planner::plan_lazy` (start and goal checks, direct edge, RRT with
-//! the trees' motions checked every `--coarse-resolution` rad, the path's edges
+//! the trees' motions checked every `--coarse-resolution` rad, each far end first by the
+//! exact checker (`Confirmed::with_far_end_first`), the path's edges
 //! checked at the planning resolution and any edge that fails re-planned at it),
 //! shortcutting (at the planning resolution) reported apart.
 //!
@@ -45,6 +46,9 @@
 //!   (default: the widest this CPU runs; answers are the same for every kernel).
 //! - `--tabletop N` (default 100; 0 skips): table-top problems from the embedded task scenes.
 //! - `--rates` / `--no-rates`: collision checks per second (on by default).
+//! - `--conservatism N` (default 0: off): how conservative the fast checker is in the worlds
+//!   of each section: N uniform random configurations per world, each checked by both checkers; the
+//!   share of the exactly free ones the spheres flag, and the (link, other) pairs they flag.
 //! - `--json FILE`: every problem (start, goal, held joints, scene) and result, for
 //!   `scripts/bench_planning.py`, which runs OMPL on the same problems.
 #![allow(missing_docs, clippy::print_stdout, clippy::print_stderr)]
@@ -102,6 +106,7 @@ struct Args {
     coarse_resolution: Option<f64>,
     range: Option<f64>,
     balance_trees: bool,
+    conservatism: usize,
 }
 
 /// How the checkers of every world are built.
@@ -142,6 +147,7 @@ fn parse_args() -> Result<Args, BoxError> {
         coarse_resolution: Some(DEFAULT_COARSE_RESOLUTION_RAD),
         range: None,
         balance_trees: PlannerOptions::default().balance_trees,
+        conservatism: 0,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -168,6 +174,7 @@ fn parse_args() -> Result<Args, BoxError> {
             }
             "--range" => a.range = Some(positive(&flag, value()?.parse()?)?),
             "--no-balance" => a.balance_trees = false,
+            "--conservatism" => a.conservatism = value()?.parse()?,
             "--rates" => a.rates = true,
             "--no-rates" => a.rates = false,
             "--json" => a.json = Some(value()?.into()),
@@ -202,7 +209,7 @@ fn parse_args() -> Result<Args, BoxError> {
                      [--srdf FILE] [--time-limit-ms MS] [--seed S] [--planning-resolution RAD] \
                      [--resolution RAD] [--validator auto|confirmed|fast|exact] [--fast-resolution RAD] \
                      [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--no-balance] \
-                     [--tabletop N] [--no-rates] [--json FILE]\n\
+                     [--tabletop N] [--no-rates] [--conservatism N] [--json FILE]\n\
                      --planning-resolution: motion-check joint step of the confirmed/exact validator \
                      (default {DEFAULT_MOTION_RESOLUTION_RAD} rad); --resolution: joint step of the \
                      exact re-validation of every returned path (default: the planning validator's); \
@@ -574,7 +581,8 @@ fn plan_one(
             .is_some_and(|c| c > confirmed.resolution_rad());
     let result = match args.coarse_resolution {
         Some(c) if lazy => {
-            planner.plan_lazy(&p.start, &p.goal, &confirmed.with_resolution(c)?, validator)
+            let trees = confirmed.with_resolution(c)?.with_far_end_first(true);
+            planner.plan_lazy(&p.start, &p.goal, &trees, validator)
         }
         _ => planner.plan(&p.start, &p.goal, validator),
     };
@@ -1007,6 +1015,10 @@ fn run() -> Result<(), BoxError> {
             );
         }
         report.insert((*key).into(), Value::Array(rows));
+        if args.conservatism > 0 {
+            let c = conservatism(&robot, &acm, problems, &args)?;
+            report.insert(format!("{key}_conservatism"), c);
+        }
     }
     if args.rates {
         println!("\n## collision checks per second (one thread)");
@@ -1039,6 +1051,57 @@ fn run() -> Result<(), BoxError> {
         println!("\nwrote {}", path.display());
     }
     Ok(())
+}
+
+/// How conservative the fast checker is in these worlds: `--conservatism N`
+/// random configurations per world (uniform within the joint limits), each
+/// checked by both checkers; the share the spheres flag among the exactly
+/// free ones, and which (link, other) contacts the spheres report there.
+fn conservatism(
+    robot: &Robot,
+    acm: &Option<AllowedCollisionMatrix>,
+    problems: &[Problem],
+    args: &Args,
+) -> Result<Value, BoxError> {
+    let (mut free, mut flagged, mut missed) = (0usize, 0usize, 0usize);
+    let mut pairs: BTreeMap<(String, String), usize> = BTreeMap::new();
+    for (i, p) in problems.iter().enumerate() {
+        let held: HashMap<String, f64> = p.held.clone().into_iter().collect();
+        let chain = arcade_core::group::load_group(robot, &p.group, Some(&p.tip), &held)?;
+        let world = make_world(robot, &chain, &p.scene, acm, &args.checkers())?;
+        let mut rng = ChaCha8Rng::seed_from_u64(args.seed.wrapping_add(i as u64));
+        for _ in 0..args.conservatism {
+            let q = common::random_q(&chain, &mut rng);
+            let (exact, fast) = (world.exact.is_valid(&q), world.fast.is_valid(&q));
+            missed += usize::from(fast && !exact);
+            if exact {
+                free += 1;
+                if !fast {
+                    flagged += 1;
+                    for c in world.fast.collisions(&q)? {
+                        *pairs.entry((c.link, c.other)).or_default() += 1;
+                    }
+                }
+            }
+        }
+    }
+    println!(
+        "\nfast checker conservatism: of {free} exactly free random configurations the spheres \
+         flag {flagged} ({:.1}%); spheres free where the exact checker is not: {missed}",
+        100.0 * flagged as f64 / free.max(1) as f64
+    );
+    let mut top: Vec<_> = pairs.into_iter().collect();
+    top.sort_by_key(|e| std::cmp::Reverse(e.1));
+    println!("| link | other | flagged configurations |\n|---|---|---|");
+    for ((l, o), n) in top.iter().take(15) {
+        println!("| {l} | {o} | {n} |");
+    }
+    Ok(json!({
+        "free": free,
+        "flagged": flagged,
+        "missed": missed,
+        "pairs": top.iter().map(|((l, o), n)| json!([l, o, n])).collect::<Vec<_>>(),
+    }))
 }
 
 fn main() -> ExitCode {

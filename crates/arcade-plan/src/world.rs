@@ -8,6 +8,7 @@
 //! ([`AllowedCollisionMatrix::compute`]) unless one is given (an SRDF).
 
 use std::sync::OnceLock;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use arcade_core::scene::Scene;
@@ -34,6 +35,10 @@ pub struct World {
     /// Whether [`World::planning_validator`] asks the spheres first (chosen
     /// on first use, see there).
     spheres_first: OnceLock<bool>,
+    /// Both ways timed on sampled motions of the planning validators (see
+    /// [`World::planning_validator`]): the default ones and those with
+    /// [`Confirmed::with_far_end_first`].
+    timing: [MotionTiming; 2],
 }
 
 impl World {
@@ -90,6 +95,7 @@ impl World {
             fast,
             planning_scene,
             spheres_first: OnceLock::new(),
+            timing: Default::default(),
         })
     }
 
@@ -103,15 +109,29 @@ impl World {
     ///
     /// Whether the fast checker is asked first is decided on the first call,
     /// by timing both ways on a few motions of this world (see
-    /// [`World::spheres_pay_off`]): near Fetch's torso (the MotionBenchMaker
-    /// problems, group `arm_with_torso`) the spheres flag so many points that
-    /// asking the exact checker alone is about twice as fast; over a table
-    /// with the `arm` group the spheres are about ten times faster. Both ways
-    /// give the same answer for every configuration and motion (see
-    /// [`Confirmed`]), so the choice changes the time only, never a plan.
+    /// [`World::spheres_pay_off`]), and then kept up to date: one motion in
+    /// 64 (per thread) is checked both ways and timed, and the others go the
+    /// way that took less time on those samples (the validator's own
+    /// workload: near a shelf or the torso the spheres flag more than on the
+    /// calibration's free-space motions; on one MotionBenchMaker problem the
+    /// spheres first took over 1 s where the exact checker alone took
+    /// 93 ms, and the timed choice 308 ms). Validators made from this one
+    /// ([`Confirmed::with_resolution`], [`Confirmed::with_far_end_first`])
+    /// share the timings of this world, those with the far end first apart.
+    /// With the official Fetch meshes the spheres long lost (their covers
+    /// reached up to a sphere diameter out of the meshes and met the torso's
+    /// in 92 % of the free configurations); with tight mesh covers and
+    /// distance fields for the rigid torso and base the calibration picks
+    /// them in 384-399 of the 400 MotionBenchMaker worlds, and over a table
+    /// they are about ten times faster. Both ways give the same answer for
+    /// every configuration and motion (see [`Confirmed`]), so the choice
+    /// changes the time only, never a plan.
     pub fn planning_validator(&self) -> Confirmed<'_> {
         let spheres = *self.spheres_first.get_or_init(|| self.spheres_pay_off());
-        self.validator(spheres)
+        Confirmed {
+            timing: Some(&self.timing),
+            ..self.validator(spheres)
+        }
     }
 
     /// The planning validator with the fast checker always asked first
@@ -122,6 +142,8 @@ impl World {
             exact: &self.exact,
             resolution_rad: self.exact.motion_resolution_rad(),
             spheres,
+            far_end_first: false,
+            timing: None,
         }
     }
 
@@ -241,7 +263,8 @@ const EXACT_RAKE: usize = 16;
 ///   [`EdgePoints`](crate::collision::EdgePoints) at **one** stated resolution,
 ///   [`resolution_rad`](Self::resolution_rad) (by default the exact checker's
 ///   motion resolution, [`DEFAULT_MOTION_RESOLUTION_RAD`](crate::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD) = 0.01 rad), both
-///   ends included, are tested by the fast checker (raked, SIMD lanes; see
+///   ends included: with [`Confirmed::with_far_end_first`] the far end
+///   (`b`) by the exact checker first, then every point by the fast checker (raked, SIMD lanes; see
 ///   [`FastChecker::is_motion_valid_confirmed`]), and only the points it
 ///   flags are checked exactly. The fast checker's own, coarser edge
 ///   resolution (0.05 rad) is not used here.
@@ -262,6 +285,26 @@ pub struct Confirmed<'a> {
     /// Whether the fast checker is asked first (false: the exact checker
     /// alone tests every point, with the same answers).
     spheres: bool,
+    /// Whether the far end of a motion goes to the exact checker first.
+    far_end_first: bool,
+    /// Where both ways are timed on sampled motions (the planning validator
+    /// only; see [`World::planning_validator`]).
+    timing: Option<&'a [MotionTiming; 2]>,
+}
+
+/// Time spent by both ways of checking on the motions sampled by
+/// [`World::planning_validator`]'s validators (nanoseconds).
+#[derive(Debug, Default)]
+struct MotionTiming {
+    spheres_ns: AtomicU64,
+    exact_ns: AtomicU64,
+}
+
+/// One motion in this many (per thread) is checked both ways and timed.
+const ADAPT_EVERY: u32 = 64;
+
+thread_local! {
+    static ADAPT_COUNTER: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
 }
 
 impl<'a> Confirmed<'a> {
@@ -291,6 +334,8 @@ impl<'a> Confirmed<'a> {
             exact,
             resolution_rad,
             spheres: true,
+            far_end_first: false,
+            timing: None,
         })
     }
 
@@ -307,6 +352,24 @@ impl<'a> Confirmed<'a> {
             resolution_rad,
             ..self
         })
+    }
+
+    /// The same validator testing the far end of each motion with the exact
+    /// checker before the spheres see any point (when the spheres are asked
+    /// first; the exact checker alone always starts there). Meant for the
+    /// trees of RRT-Connect ([`Planner::plan_lazy`](crate::planner::Planner::plan_lazy)'s
+    /// coarse validator): an extension towards a sample is most often blocked
+    /// at its far end, where the spheres would flag it anyway and the exact
+    /// checker decide it too (on 60 official-mesh MotionBenchMaker problems
+    /// three in four motions were blocked; see BENCHMARKS.md). Motions that
+    /// are mostly free (a path's edges, shortcuts, the blends of time
+    /// parameterisation) are faster without it. The answers are the same
+    /// either way.
+    pub fn with_far_end_first(self, on: bool) -> Self {
+        Self {
+            far_end_first: on,
+            ..self
+        }
     }
 
     /// Whether the fast checker is asked first (see [`World::planning_validator`]).
@@ -329,6 +392,60 @@ impl<'a> Confirmed<'a> {
     pub fn exact(&self) -> &'a ExactChecker {
         self.exact
     }
+
+    /// A motion (ends within limits) by the exact checker alone, on the same
+    /// points: the far end first (where an extension towards a sample is
+    /// most often blocked), then the others in the raked order. The order
+    /// changes how soon a blocked motion is found, not the answer.
+    fn motion_exact_alone(&self, a: &[f64], b: &[f64]) -> bool {
+        let Some(edge) = EdgePoints::new(a, b, self.resolution_rad) else {
+            return false;
+        };
+        let last = edge.steps();
+        self.exact_points(
+            &edge,
+            std::iter::once(last).chain(edge.raked(EXACT_RAKE).filter(|&i| i != last)),
+        )
+    }
+
+    /// Whether the exact checker passes the points `indices` of `edge`, in
+    /// that order (stopping at the first it does not).
+    fn exact_points(
+        &self,
+        edge: &EdgePoints<'_>,
+        mut indices: impl Iterator<Item = usize>,
+    ) -> bool {
+        let mut stack = [0.0f64; 16];
+        let mut heap = Vec::new();
+        let q: &mut [f64] = if edge.dof() <= stack.len() {
+            &mut stack[..edge.dof()]
+        } else {
+            heap.resize(edge.dof(), 0.0);
+            &mut heap
+        };
+        indices.all(|i| {
+            edge.point(i, q);
+            self.exact.is_valid(q)
+        })
+    }
+
+    /// A motion (ends within limits) with the spheres first: with
+    /// `far_end_first` the far end by the exact checker first (see
+    /// [`Confirmed::with_far_end_first`]), then the fast checker on every
+    /// point, the exact one deciding those it flags.
+    fn motion_spheres_first(&self, a: &[f64], b: &[f64]) -> bool {
+        let exact = self.exact;
+        if self.far_end_first {
+            let Some(edge) = EdgePoints::new(a, b, self.resolution_rad) else {
+                return false;
+            };
+            if !self.exact_points(&edge, std::iter::once(edge.steps())) {
+                return false;
+            }
+        }
+        self.fast
+            .is_motion_valid_confirmed(a, b, self.resolution_rad, &mut |q| exact.is_valid(q))
+    }
 }
 
 impl StateValidator for Confirmed<'_> {
@@ -346,32 +463,66 @@ impl StateValidator for Confirmed<'_> {
         if !(exact.within_limits(a) && exact.within_limits(b)) {
             return false;
         }
-        if !self.spheres {
-            // The exact checker alone, on the same points: the far end first
-            // (where an extension towards a sample is most often blocked),
-            // then the others in the raked order. The order changes how soon
-            // a blocked motion is found, not the answer.
-            let Some(edge) = EdgePoints::new(a, b, self.resolution_rad) else {
-                return false;
-            };
-            let mut stack = [0.0f64; 16];
-            let mut heap = Vec::new();
-            let q: &mut [f64] = if a.len() <= stack.len() {
-                &mut stack[..a.len()]
+        // Mostly blocked (far end first) and mostly free motions are timed apart.
+        let Some(timing) = self.timing.map(|t| &t[usize::from(self.far_end_first)]) else {
+            return if self.spheres {
+                self.motion_spheres_first(a, b)
             } else {
-                heap.resize(a.len(), 0.0);
-                &mut heap
+                self.motion_exact_alone(a, b)
             };
-            let last = edge.steps();
-            return std::iter::once(last)
-                .chain(edge.raked(EXACT_RAKE).filter(|&i| i != last))
-                .all(|i| {
-                    edge.point(i, q);
-                    exact.is_valid(q)
-                });
+        };
+        // Every ADAPT_EVERY-th motion of a thread is checked both ways, timed
+        // (in turn which way first); the others go the way that took less
+        // time over those samples so far (until there are some: the choice
+        // of `World::planning_validator`). Both ways give the same answer.
+        let n = ADAPT_COUNTER.with(|c| {
+            let v = c.get().wrapping_add(1);
+            c.set(v);
+            v
+        });
+        if n.is_multiple_of(ADAPT_EVERY) {
+            let spheres_then_exact = (n / ADAPT_EVERY).is_multiple_of(2);
+            let t0 = Instant::now();
+            let first = if spheres_then_exact {
+                self.motion_spheres_first(a, b)
+            } else {
+                self.motion_exact_alone(a, b)
+            };
+            let t1 = Instant::now();
+            let second = if spheres_then_exact {
+                self.motion_exact_alone(a, b)
+            } else {
+                self.motion_spheres_first(a, b)
+            };
+            let t2 = Instant::now();
+            let (ts, te) = if spheres_then_exact {
+                (t1 - t0, t2 - t1)
+            } else {
+                (t2 - t1, t1 - t0)
+            };
+            timing
+                .spheres_ns
+                .fetch_add(ts.as_nanos() as u64, Ordering::Relaxed);
+            timing
+                .exact_ns
+                .fetch_add(te.as_nanos() as u64, Ordering::Relaxed);
+            debug_assert_eq!(first, second);
+            return first && second;
         }
-        self.fast
-            .is_motion_valid_confirmed(a, b, self.resolution_rad, &mut |q| exact.is_valid(q))
+        let (ts, te) = (
+            timing.spheres_ns.load(Ordering::Relaxed),
+            timing.exact_ns.load(Ordering::Relaxed),
+        );
+        let spheres = if ts == 0 && te == 0 {
+            self.spheres
+        } else {
+            ts <= te
+        };
+        if spheres {
+            self.motion_spheres_first(a, b)
+        } else {
+            self.motion_exact_alone(a, b)
+        }
     }
 
     fn motion_resolution(&self) -> Option<f64> {

@@ -1,7 +1,8 @@
 //! A planning world for a robot whose collision geometry is meshes (a user's URDF, such as the
-//! official Fetch description): the sphere model reads the mesh files and covers each mesh the
-//! way the exact checker tests it (a convex mesh by its hull, a closed non-convex one by its
-//! triangle surface), and the fast checker stays conservative against the exact one.
+//! official Fetch description): the sphere model reads the mesh files and covers each mesh
+//! the way the exact checker tests it (a convex mesh by its hull; a closed non-convex one, which
+//! the exact checker tests as its triangle surface, by the solid it encloses), and the fast
+//! checker stays conservative against the exact one, for moving and for fixed mesh links.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
@@ -74,7 +75,7 @@ fn scene(objects: Vec<SceneObject>) -> Scene {
 }
 
 #[test]
-fn a_non_convex_mesh_is_covered_by_the_spheres_that_meet_its_surface() {
+fn a_non_convex_mesh_is_covered_as_the_solid_it_encloses() {
     let mesh = two_cubes();
     let o = SphereOptions::default();
     let surface = cover_mesh_file("arm", &mesh, [1.0; 3], &o).unwrap();
@@ -159,4 +160,133 @@ fn a_world_of_a_mesh_robot_plans_with_a_conservative_fast_checker() {
         }
     }
     assert!(contacts > 100, "{contacts} contacts");
+}
+
+/// A robot whose fixed `base` carries the two-cube mesh at the origin (cubes at x = -0.3 and
+/// 0.3, z = -0.1..0.1) and whose `arm` (a 4 cm cube 0.3 m out along x, on a joint turning
+/// about z at 0.15 m height) circles over both cubes and the gaps between them.
+fn fixed_mesh_robot(dir: &std::path::Path) -> Robot {
+    std::fs::write(dir.join("two.stl"), two_cubes().to_stl_binary()).unwrap();
+    let urdf = r#"<robot name="f">
+      <link name="base"><collision><geometry><mesh filename="two.stl"/></geometry></collision></link>
+      <link name="arm"><collision><origin xyz="0.3 0 0"/>
+        <geometry><box size="0.04 0.04 0.04"/></geometry></collision></link>
+      <joint name="j" type="revolute"><parent link="base"/><child link="arm"/>
+        <origin xyz="0 0 0.15"/>
+        <axis xyz="0 0 1"/><limit lower="-3.2" upper="3.2" effort="1" velocity="1"/></joint>
+    </robot>"#;
+    let path = dir.join("f.urdf");
+    std::fs::write(&path, urdf).unwrap();
+    Robot::from_urdf_file(&path, &Default::default()).unwrap()
+}
+
+/// The world of `robot` with no scene objects and no allowed pairs.
+fn empty_world(robot: &Robot, chain: &KinematicChain) -> World {
+    World::new(
+        robot,
+        chain,
+        &scene(vec![]),
+        Some(AllowedCollisionMatrix::new()),
+    )
+    .unwrap()
+}
+
+#[test]
+fn a_fixed_mesh_link_is_an_obstacle_the_fast_checker_never_misses() {
+    let dir = tempfile::tempdir().unwrap();
+    let robot = fixed_mesh_robot(dir.path());
+    let group = chain(&robot);
+    // The arm's cube (x = 0.28..0.32 at q = 0, z = 0.13..0.17) sits 3 cm over the cube at
+    // x = 0.3 (top face z = 0.1): free. A quarter turn puts it over nothing (x = 0, y = 0.3).
+    let world = empty_world(&robot, &group);
+    assert!(world.exact.is_valid(&[0.0]));
+    assert!(world.fast.is_valid(&[std::f64::consts::FRAC_PI_2]));
+    // Lowered to z = 0.05, the circle cuts through both cubes: the fast checker (the base's
+    // spheres as obstacles) flags every configuration the exact one does, and names the base.
+    let low = std::fs::read_to_string(dir.path().join("f.urdf"))
+        .unwrap()
+        .replace(r#"<origin xyz="0 0 0.15"/>"#, r#"<origin xyz="0 0 0.05"/>"#);
+    std::fs::write(dir.path().join("low.urdf"), low).unwrap();
+    let robot = Robot::from_urdf_file(dir.path().join("low.urdf"), &Default::default()).unwrap();
+    let group = chain(&robot);
+    let world = empty_world(&robot, &group);
+    let (mut contacts, mut free_both) = (0, 0);
+    let confirmed = world.validator(true);
+    for i in 0..=640 {
+        let q = [-3.2 + 0.01 * f64::from(i)];
+        let exact = world.exact.is_valid(&q);
+        let fast = world.fast.is_valid(&q);
+        if !exact {
+            contacts += 1;
+            assert!(!fast, "q = {q:?}");
+            let c = world.fast.collisions(&q).unwrap();
+            assert!(c.iter().any(|c| c.other == "base"), "{c:?}");
+        }
+        free_both += usize::from(exact && fast);
+        assert_eq!(confirmed.is_valid(&q), exact, "q = {q:?}");
+    }
+    // The arm crosses each cube twice per turn and the gaps between.
+    assert!(
+        contacts > 50 && free_both > 50,
+        "{contacts} contacts, {free_both} free"
+    );
+}
+
+/// A robot whose `torso` (the two-cube mesh) rises on a prismatic joint and carries a
+/// revolute `arm` (a 4 cm cube 0.3 m out, at the cubes' height): the torso faces the arm as a
+/// rigid group of an earlier variable, a distance field in the torso's moving frame.
+#[test]
+fn a_mesh_link_of_an_earlier_joint_is_a_field_in_its_moving_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("two.stl"), two_cubes().to_stl_binary()).unwrap();
+    let urdf = r#"<robot name="t">
+      <link name="base"/>
+      <link name="torso"><collision><geometry><mesh filename="two.stl"/></geometry></collision></link>
+      <link name="arm"><collision><origin xyz="0.3 0 0"/>
+        <geometry><box size="0.04 0.04 0.04"/></geometry></collision></link>
+      <joint name="lift" type="prismatic"><parent link="base"/><child link="torso"/>
+        <axis xyz="0 0 1"/><limit lower="0" upper="0.4" effort="1" velocity="1"/></joint>
+      <joint name="turn" type="revolute"><parent link="torso"/><child link="arm"/>
+        <origin xyz="0 0 0.09"/>
+        <axis xyz="0 0 1"/><limit lower="-3.2" upper="3.2" effort="1" velocity="1"/></joint>
+    </robot>"#;
+    std::fs::write(dir.path().join("t.urdf"), urdf).unwrap();
+    let robot = Robot::from_urdf_file(dir.path().join("t.urdf"), &Default::default()).unwrap();
+    let chain = chain(&robot);
+    let world = empty_world(&robot, &chain);
+    let confirmed = world.validator(true);
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    let (mut contacts, mut free_both) = (0, 0);
+    let mut qs = Vec::new();
+    for _ in 0..2000 {
+        let q = [rng.random_range(0.0..0.4), rng.random_range(-3.2..3.2)];
+        let (exact, fast) = (world.exact.is_valid(&q), world.fast.is_valid(&q));
+        if !exact {
+            contacts += 1;
+            assert!(!fast, "q = {q:?}");
+            let c = world.fast.collisions(&q).unwrap();
+            assert!(
+                c.iter().any(|c| c.link == "arm" && c.other == "torso"),
+                "{c:?}"
+            );
+        }
+        free_both += usize::from(exact && fast);
+        assert_eq!(confirmed.is_valid(&q), exact, "q = {q:?}");
+        qs.extend(q);
+    }
+    // The arm rides with the torso: its cube (z = 0.07..0.11 in the torso's frame) cuts a
+    // cube's top face (z = 0.1) wherever it passes over a cube, whatever the lift, and is
+    // free over the gaps. A field looked up in the base frame instead of the torso's would
+    // be off by the lift and miss contacts.
+    assert!(
+        contacts > 50 && free_both > 1000,
+        "{contacts} contacts, {free_both} free"
+    );
+    // Every kernel gives the same answers as one configuration at a time.
+    let single: Vec<bool> = qs.chunks(2).map(|q| world.fast.is_valid(q)).collect();
+    for kernel in arcade_plan::collision::fast::Kernel::available() {
+        let mut out = vec![false; single.len()];
+        world.fast.check_batch_with(kernel, &qs, &mut out).unwrap();
+        assert_eq!(out, single, "{kernel:?}");
+    }
 }

@@ -389,6 +389,23 @@ fn agreement(
             exact_alone.is_motion_valid(&a, &b),
             "{label}: edge {i}, exact alone"
         );
+        // The planning validator (which times both ways on every 64th motion of a thread and
+        // goes the faster way) and the far-end-first variants answer the same.
+        for (name, v) in [
+            ("planning", world.planning_validator()),
+            (
+                "planning, far end first",
+                world.planning_validator().with_far_end_first(true),
+            ),
+            ("spheres, far end first", confirmed.with_far_end_first(true)),
+        ] {
+            assert_eq!(ok, v.is_motion_valid(&a, &b), "{label}: edge {i}, {name}");
+            assert_eq!(
+                ok,
+                v.is_motion_valid(&b, &a),
+                "{label}: edge {i}, {name}, reversed"
+            );
+        }
         for q in [&a, &b] {
             assert_eq!(
                 confirmed.is_valid(q),

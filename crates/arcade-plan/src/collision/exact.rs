@@ -121,7 +121,7 @@ pub(crate) struct Body {
 
 /// One shape of a body: its pose in the body frame, the shape, and its
 /// convex hull when it is a triangle surface (see [`Body`]).
-type Part = (Pose, SharedShape, Option<SharedShape>);
+pub(crate) type Part = (Pose, SharedShape, Option<SharedShape>);
 
 impl Body {
     fn new(name: String, link: usize, parts: Vec<Part>) -> Option<Self> {
@@ -178,7 +178,11 @@ fn z_up() -> Pose {
     Pose::from_rotation(Rotation::from_rotation_x(std::f64::consts::FRAC_PI_2))
 }
 
-fn link_shape(link: &str, origin: &Transform, geometry: &Geometry) -> Result<Part, CollisionError> {
+pub(crate) fn link_shape(
+    link: &str,
+    origin: &Transform,
+    geometry: &Geometry,
+) -> Result<Part, CollisionError> {
     let bad = |reason: String| CollisionError::Geometry {
         name: link.to_owned(),
         reason,

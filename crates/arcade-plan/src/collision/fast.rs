@@ -30,8 +30,8 @@
 //! - **Tests**: closed-form sphere-vs-oriented-box, sphere-vs-oriented capped
 //!   cylinder and sphere-vs-sphere. A hierarchy per link: its bounding sphere
 //!   against the obstacle's bounding sphere, then against the obstacle, then
-//!   clusters of up to 8 neighbouring spheres (slabs along the link's longest
-//!   extent), then the spheres. Obstacles a link can never reach (beyond the
+//!   clusters of up to 8 neighbouring spheres (compact groups from recursive
+//!   median splits along the longest extent), then the spheres. Obstacles a link can never reach (beyond the
 //!   sum of the chain offsets from the first variable's origin) are dropped
 //!   at construction. Scene meshes are replaced by the oriented box of their
 //!   vertices (the mesh lies inside it). Lane results are bit masks (one
@@ -40,15 +40,28 @@
 //!   torso when the group holds it) are not spheres at all: their URDF
 //!   primitives, placed in the base frame once, join the obstacles, so moving
 //!   spheres are tested against the exact box / cylinder / sphere (tighter
-//!   than spheres on both sides). Fixed mesh geometry joins as its spheres.
+//!   than spheres on both sides). Fixed mesh geometry joins as its spheres,
+//!   in compact sets of up to 8 (one obstacle each, with its bounding
+//!   sphere): Fetch's official base is 383 spheres, 48 obstacles.
 //!   Fixed links against the scene are checked once, at construction
 //!   ([`FastChecker::fixed_collisions`]); a collision there makes every
 //!   configuration invalid.
+//! - **Rigid groups with meshes as distance fields** ([`super::sdf`]): the
+//!   fixed links, and the links of each variable (Fetch's torso with its
+//!   held head), face a link of a later variable as one grid of lower
+//!   bounds on the distance to their exact geometry (the shapes the exact
+//!   checker tests, in the group's frame), when the group has a mesh:
+//!   the moving link's bound, clusters and spheres are each one lookup, and
+//!   the group's side has no sphere overshoot at all. The group holds the
+//!   links not allowed to touch the moving link (one field per distinct
+//!   set, cached per process). Groups of primitives only keep the exact
+//!   primitives (fixed links) or sphere pairs (moving ones).
 //! - **Self-collision**: every pair of links that can move relative to each
 //!   other and is not in the allowed-collision list (the caller's list, e.g.
 //!   [`super::AllowedCollisionMatrix`], plus the scene's
 //!   `allowed_collisions`): bounding spheres, then cluster against bounding
-//!   sphere, cluster pairs, sphere pairs. Pairs that cannot move relative to each other (both fixed, or
+//!   sphere, cluster against the other link's super-clusters (runs of 8
+//!   clusters), cluster pairs, sphere pairs. Pairs that cannot move relative to each other (both fixed, or
 //!   carried by the same variable) are never checked: their state is the same
 //!   for every configuration.
 //! - **SIMD across configurations**: one generic kernel over `L` lanes
@@ -90,6 +103,17 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use thiserror::Error;
 
 use super::EdgePoints;
+use super::sdf::{Grid, GroupShape, Sdf, geometry_key};
+
+/// The links of a rigid group with mesh geometry, their shapes in the
+/// group's frame (with cache descriptions), and the group's grid.
+struct GroupFields {
+    grid: Grid,
+    per_link: Vec<(usize, Vec<GroupShape>, Vec<ShapeKey>)>,
+}
+
+/// A shape's description and pose (matrix bits) for the cache key of a field.
+type ShapeKey = (String, [f64; 16]);
 use super::spheres::{Sphere, SphereError, SphereModel, bounding_sphere};
 use crate::validity::StateValidator;
 
@@ -157,6 +181,14 @@ pub enum FastError {
     InvalidObstacle {
         /// Object name.
         object: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// A link's collision geometry cannot be turned into a distance field.
+    #[error("invalid collision geometry of link '{link}': {reason}")]
+    LinkGeometry {
+        /// Link name.
+        link: String,
         /// What is wrong.
         reason: String,
     },
@@ -341,6 +373,28 @@ struct SphObs {
     r: f32,
 }
 
+/// The distance field of a rigid group of links (fixed links, or links of one
+/// variable) against a moving link (see [`super::sdf`]).
+#[derive(Clone, Debug)]
+struct SdfObs {
+    /// The variable whose frame the field is in (`None`: the base frame).
+    frame: Option<usize>,
+    sdf: std::sync::Arc<Sdf>,
+    /// The group's links, joined by `+`.
+    name: String,
+}
+
+/// Up to [`CLUSTER_SIZE`] spheres of a fixed mesh link, one obstacle.
+#[derive(Clone, Copy, Debug)]
+struct SetObs {
+    /// Bounding sphere.
+    c: [f32; 3],
+    br: f32,
+    /// x, y, z, r; the first `n` are used.
+    members: [[f32; 4]; CLUSTER_SIZE],
+    n: usize,
+}
+
 #[derive(Clone, Debug)]
 struct MovingLink {
     name: String,
@@ -349,9 +403,14 @@ struct MovingLink {
     bound: [f32; 4],
     spheres: std::ops::Range<usize>,
     clusters: std::ops::Range<usize>,
+    /// Super-clusters (ranges of clusters) of the link.
+    supers: std::ops::Range<usize>,
     boxes: Vec<u32>,
     cyls: Vec<u32>,
     sphs: Vec<u32>,
+    sets: Vec<u32>,
+    /// Distance fields of rigid groups (their links are neither partners nor obstacles).
+    sdfs: Vec<u32>,
     /// Earlier moving links (other variable) to test against.
     partners: Vec<u32>,
 }
@@ -370,12 +429,17 @@ pub struct FastChecker {
     /// Moving spheres in their variable's frame: x, y, z, padded r.
     spheres: Vec<[f32; 4]>,
     clusters: Vec<Cluster>,
+    /// Runs of [`SUPER_SIZE`] clusters (`spheres` holds the cluster range).
+    supers: Vec<Cluster>,
     boxes: Vec<BoxObs>,
     cyls: Vec<CylObs>,
     sphs: Vec<SphObs>,
+    sets: Vec<SetObs>,
+    sdfs: Vec<SdfObs>,
     box_names: Vec<String>,
     cyl_names: Vec<String>,
     sph_names: Vec<String>,
+    set_names: Vec<String>,
     fixed_collisions: Vec<Contact>,
     resolution: f64,
     kernel: Kernel,
@@ -403,9 +467,21 @@ fn dist2_f64(a: &Vector3<f64>, b: &Vector3<f64>) -> f64 {
 
 /// A primitive in the base frame (f64), before conversion.
 enum Prim {
-    Box { pose: Transform, h: [f64; 3] },
-    Cyl { pose: Transform, r: f64, hl: f64 },
-    Sph { c: Vector3<f64>, r: f64 },
+    Box {
+        pose: Transform,
+        h: [f64; 3],
+    },
+    Cyl {
+        pose: Transform,
+        r: f64,
+        hl: f64,
+    },
+    Sph {
+        c: Vector3<f64>,
+        r: f64,
+    },
+    /// Up to [`CLUSTER_SIZE`] spheres (a fixed mesh link's).
+    Set(Vec<Sphere>),
 }
 
 impl Prim {
@@ -415,6 +491,9 @@ impl Prim {
             Prim::Box { pose, h } => (pose.trans, Vector3::from(*h).norm()),
             Prim::Cyl { pose, r, hl } => (pose.trans, r.hypot(*hl)),
             Prim::Sph { c, r } => (*c, *r),
+            Prim::Set(set) => bounding_sphere(set).map_or((Vector3::zeros(), 0.0), |b| {
+                (Vector3::from(b.center), b.radius)
+            }),
         }
     }
 
@@ -434,6 +513,9 @@ impl Prim {
                 er * er + ea * ea <= r * r
             }
             Prim::Sph { c: sc, r: sr } => dist2_f64(c, sc) <= (r + sr) * (r + sr),
+            Prim::Set(set) => set
+                .iter()
+                .any(|s| dist2_f64(c, &Vector3::from(s.center)) <= (r + s.radius) * (r + s.radius)),
         }
     }
 }
@@ -741,17 +823,20 @@ impl FastChecker {
                 }
             }
             if mesh {
-                // Mesh shapes of fixed links: all the link's spheres (covering its primitives too).
-                for s in &model.links[li].spheres {
-                    let c = pose.transform_point(&Vector3::from(s.center));
-                    prims.push((Prim::Sph { c, r: s.radius }, link.name.clone(), Some(li)));
+                // Mesh shapes of fixed links: all the link's spheres (covering its primitives
+                // too), in compact sets of up to CLUSTER_SIZE, each one obstacle.
+                let mut placed = placed_spheres(&pose, &model.links[li].spheres);
+                for g in compact_groups(&mut placed, CLUSTER_SIZE) {
+                    prims.push((Prim::Set(placed[g].to_vec()), link.name.clone(), Some(li)));
                 }
             }
         }
         let mut boxes = Vec::new();
         let mut cyls = Vec::new();
         let mut sphs = Vec::new();
+        let mut sets = Vec::new();
         let (mut box_names, mut cyl_names, mut sph_names) = (Vec::new(), Vec::new(), Vec::new());
+        let mut set_names = Vec::new();
         // Per prim: (kind, index).
         let mut prim_index = Vec::with_capacity(prims.len());
         for (p, name, _) in &prims {
@@ -786,6 +871,26 @@ impl FastChecker {
                     });
                     sph_names.push(name.clone());
                 }
+                Prim::Set(set) => {
+                    let (bc, br) = p.bounding_sphere();
+                    let mut members = [[0.0f32; 4]; CLUSTER_SIZE];
+                    for (m, s) in members.iter_mut().zip(set) {
+                        *m = [
+                            s.center[0] as f32,
+                            s.center[1] as f32,
+                            s.center[2] as f32,
+                            s.radius as f32,
+                        ];
+                    }
+                    prim_index.push((3, sets.len() as u32));
+                    sets.push(SetObs {
+                        c: v3(&bc),
+                        br: (br * (1.0 + 1e-6) + 1e-5) as f32,
+                        members,
+                        n: set.len().min(CLUSTER_SIZE),
+                    });
+                    set_names.push(name.clone());
+                }
             }
         }
 
@@ -816,43 +921,75 @@ impl FastChecker {
         order.sort_by_key(|&li| link_var[li]);
         let mut spheres = Vec::new();
         let mut clusters = Vec::new();
+        let mut supers = Vec::new();
+        let mut sdfs: Vec<SdfObs> = Vec::new();
+        let mut sdf_index: std::collections::HashMap<(u64, Option<usize>), usize> =
+            std::collections::HashMap::new();
         let mut links: Vec<MovingLink> = Vec::with_capacity(order.len());
+        // Rigid groups with mesh geometry: per link, its shapes in the group's frame
+        // (as the exact checker builds them), on one grid per group (see `super::sdf`).
+        let mut rigid: std::collections::HashMap<Option<usize>, GroupFields> =
+            std::collections::HashMap::new();
+        for group in std::iter::once(None).chain((0..dof).map(Some)) {
+            let links_of: Vec<usize> = (0..robot.links.len())
+                .filter(|&lj| link_var[lj] == group && !robot.links[lj].collision.is_empty())
+                .collect();
+            let has_mesh = links_of.iter().any(|&lj| {
+                robot.links[lj]
+                    .collision
+                    .iter()
+                    .any(|s| matches!(s.geometry, Geometry::Mesh { .. }))
+            });
+            if !has_mesh {
+                continue;
+            }
+            let group_from_base = match group {
+                None => Transform::IDENTITY,
+                Some(g) => var_frame0[g].inverse(),
+            };
+            let mut per_link = Vec::new();
+            for &lj in &links_of {
+                let lname = &robot.links[lj].name;
+                let (mut shapes, mut items) = (Vec::new(), Vec::new());
+                for shape in &robot.links[lj].collision {
+                    let origin = group_from_base.mul(&poses0[lj]).mul(&shape.origin);
+                    let (pose, part, _) = super::exact::link_shape(lname, &origin, &shape.geometry)
+                        .map_err(|e| FastError::LinkGeometry {
+                            link: lname.clone(),
+                            reason: e.to_string(),
+                        })?;
+                    let mut m = [0.0f64; 16];
+                    m[..9].copy_from_slice(origin.rot.as_slice());
+                    m[9..12].copy_from_slice(origin.trans.as_slice());
+                    items.push((format!("{:?}", shape.geometry), m));
+                    let surface = part.as_trimesh().is_some();
+                    shapes.push(GroupShape {
+                        pose,
+                        shape: part,
+                        surface,
+                    });
+                }
+                per_link.push((lj, shapes, items));
+            }
+            let all: Vec<&GroupShape> = per_link.iter().flat_map(|(_, s, _)| s).collect();
+            let Some(grid) = Grid::around_refs(&all) else {
+                continue;
+            };
+            rigid.insert(group, GroupFields { grid, per_link });
+        }
         for &li in &order {
             let Some(k) = link_var[li] else { continue };
             let var_from_link = var_frame0[k].inverse().mul(&poses0[li]);
-            let mut local: Vec<Sphere> = model.links[li]
-                .spheres
-                .iter()
-                .map(|s| {
-                    let c = var_from_link.transform_point(&Vector3::from(s.center));
-                    Sphere {
-                        center: [c.x, c.y, c.z],
-                        radius: s.radius,
-                    }
-                })
-                .collect();
+            let mut local = placed_spheres(&var_from_link, &model.links[li].spheres);
             let Some(b) = bounding_sphere(&local) else {
                 continue;
             };
-            // Clusters: slabs of CLUSTER_SIZE spheres along the link's longest extent.
-            let extent = |k: usize| {
-                let lo = local
-                    .iter()
-                    .map(|s| s.center[k])
-                    .fold(f64::INFINITY, f64::min);
-                let hi = local
-                    .iter()
-                    .map(|s| s.center[k])
-                    .fold(f64::NEG_INFINITY, f64::max);
-                hi - lo
-            };
-            let axis = (0..3)
-                .max_by(|&x, &y| extent(x).total_cmp(&extent(y)))
-                .unwrap_or(0);
-            local.sort_by(|x, y| x.center[axis].total_cmp(&y.center[axis]));
+            // Clusters: compact groups of up to CLUSTER_SIZE spheres (recursive median
+            // splits along the longest extent).
+            let groups = compact_groups(&mut local, CLUSTER_SIZE);
             let start = spheres.len();
             let cstart = clusters.len();
-            for group in local.chunks(CLUSTER_SIZE) {
+            for group in groups.iter().map(|g| &local[g.clone()]) {
                 let Some(cb) = bounding_sphere(group) else {
                     continue;
                 };
@@ -880,7 +1017,70 @@ impl FastChecker {
             // variable's origin (triangle inequality along the chain), so
             // obstacles beyond it are never tested.
             let reach = reach_before[k] + Vector3::from(b.center).norm() + b.radius + 1e-3;
-            let (mut lb, mut lc, mut ls) = (Vec::new(), Vec::new(), Vec::new());
+            // Rigid groups with mesh geometry (the fixed links; the links of each earlier
+            // variable) face this link as a distance field of their exact geometry.
+            let mut in_field: HashSet<usize> = HashSet::new();
+            let mut lsdf = Vec::new();
+            for group in std::iter::once(None).chain((0..k).map(Some)) {
+                let members: Vec<usize> = (0..robot.links.len())
+                    .filter(|&lj| {
+                        lj != li
+                            && link_var[lj] == group
+                            && !robot.links[lj].collision.is_empty()
+                            && !is_allowed(&name, &robot.links[lj].name)
+                    })
+                    .collect();
+                let has_mesh = members.iter().any(|&lj| {
+                    robot.links[lj]
+                        .collision
+                        .iter()
+                        .any(|s| matches!(s.geometry, Geometry::Mesh { .. }))
+                });
+                if !has_mesh {
+                    continue;
+                }
+                let Some(gf) = rigid.get(&group) else {
+                    continue;
+                };
+                // One field per member link on the group's grid, then their union.
+                let mut fields = Vec::new();
+                let mut member_keys = Vec::new();
+                for (lj, shapes, items) in &gf.per_link {
+                    if !members.contains(lj) {
+                        continue;
+                    }
+                    let key = geometry_key(items, &gf.grid);
+                    let Some(f) = Sdf::cached(key, shapes, gf.grid) else {
+                        continue;
+                    };
+                    fields.push(f);
+                    member_keys.push((format!("{key:x}"), [0.0; 16]));
+                }
+                let key = geometry_key(&member_keys, &gf.grid);
+                let Some(field) = Sdf::union(key, &fields) else {
+                    continue;
+                };
+                let index = *sdf_index.entry((key, group)).or_insert_with(|| {
+                    sdfs.push(SdfObs {
+                        frame: group,
+                        sdf: field,
+                        name: members
+                            .iter()
+                            .map(|&lj| robot.links[lj].name.as_str())
+                            .collect::<Vec<_>>()
+                            .join("+"),
+                    });
+                    sdfs.len() - 1
+                });
+                lsdf.push(index as u32);
+                in_field.extend(members);
+            }
+            let in_field_names: HashSet<&str> = in_field
+                .iter()
+                .map(|&lj| robot.links[lj].name.as_str())
+                .collect();
+            let (mut lb, mut lc, mut ls, mut lset) =
+                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
             for ((prim, oname, owner), &(kind, idx)) in prims.iter().zip(&prim_index) {
                 if is_allowed(&name, oname) {
                     continue;
@@ -889,19 +1089,60 @@ impl FastChecker {
                 if (pc - origin0).norm() - pr > reach {
                     continue;
                 }
-                if owner.is_some_and(|o| o == li) {
+                if owner.is_some_and(|o| o == li || in_field.contains(&o)) {
                     continue;
                 }
                 match kind {
                     0 => lb.push(idx),
                     1 => lc.push(idx),
-                    _ => ls.push(idx),
+                    2 => ls.push(idx),
+                    _ => lset.push(idx),
                 }
+            }
+            // Super-clusters: consecutive runs of SUPER_SIZE clusters (neighbours, as the
+            // groups come out of the recursive splits in spatial order).
+            let sstart = supers.len();
+            for run in (cstart..clusters.len())
+                .collect::<Vec<_>>()
+                .chunks(SUPER_SIZE)
+            {
+                let (first, last) = (run[0], run[run.len() - 1] + 1);
+                let members = &clusters[first..last];
+                let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+                for c in members {
+                    for d in 0..3 {
+                        lo[d] = lo[d].min(c.bound[d] - c.bound[3]);
+                        hi[d] = hi[d].max(c.bound[d] + c.bound[3]);
+                    }
+                }
+                let mid = [0, 1, 2].map(|d| 0.5 * (f64::from(lo[d]) + f64::from(hi[d])));
+                let r = members
+                    .iter()
+                    .map(|c| {
+                        let d2: f64 = (0..3)
+                            .map(|d| (f64::from(c.bound[d]) - mid[d]).powi(2))
+                            .sum();
+                        d2.sqrt() + f64::from(c.bound[3])
+                    })
+                    .fold(0.0f64, f64::max);
+                supers.push(Cluster {
+                    bound: [
+                        mid[0] as f32,
+                        mid[1] as f32,
+                        mid[2] as f32,
+                        (r * (1.0 + 1e-6) + 1e-5) as f32,
+                    ],
+                    spheres: first..last,
+                });
             }
             let partners = links
                 .iter()
                 .enumerate()
-                .filter(|(_, other)| other.var != k && !is_allowed(&name, &other.name))
+                .filter(|(_, other)| {
+                    other.var != k
+                        && !is_allowed(&name, &other.name)
+                        && !in_field_names.contains(other.name.as_str())
+                })
                 .map(|(i, _)| i as u32)
                 .collect();
             links.push(MovingLink {
@@ -916,9 +1157,12 @@ impl FastChecker {
                 ],
                 spheres: start..spheres.len(),
                 clusters: cstart..clusters.len(),
+                supers: sstart..supers.len(),
                 boxes: lb,
                 cyls: lc,
                 sphs: ls,
+                sets: lset,
+                sdfs: lsdf,
                 partners,
             });
         }
@@ -928,7 +1172,8 @@ impl FastChecker {
             let e = links.iter().rposition(|l| l.var == k).map_or(s, |e| e + 1);
             *range = s..e;
         }
-        let scratch_len = 12 * dof + 3 * spheres.len() + 3 * clusters.len() + 3 * links.len();
+        let scratch_len =
+            12 * dof + 3 * spheres.len() + 3 * (clusters.len() + supers.len()) + 3 * links.len();
         Ok(Self {
             dof,
             vars,
@@ -936,12 +1181,16 @@ impl FastChecker {
             var_links,
             spheres,
             clusters,
+            supers,
             boxes,
             cyls,
             sphs,
+            sets,
+            sdfs,
             box_names,
             cyl_names,
             sph_names,
+            set_names,
             fixed_collisions,
             resolution: options.resolution_rad,
             kernel,
@@ -972,7 +1221,7 @@ impl FastChecker {
 
     /// Number of obstacle primitives (scene objects and fixed-link shapes).
     pub fn obstacle_count(&self) -> usize {
-        self.boxes.len() + self.cyls.len() + self.sphs.len()
+        self.boxes.len() + self.cyls.len() + self.sphs.len() + self.sets.len()
     }
 
     /// Number of (moving link, obstacle primitive) pairs tested per
@@ -980,7 +1229,7 @@ impl FastChecker {
     pub fn link_obstacle_pair_count(&self) -> usize {
         self.links
             .iter()
-            .map(|l| l.boxes.len() + l.cyls.len() + l.sphs.len())
+            .map(|l| l.boxes.len() + l.cyls.len() + l.sphs.len() + l.sets.len())
             .sum()
     }
 
@@ -1237,7 +1486,7 @@ impl FastChecker {
     ) {
         let (frames, rest) = scratch.split_at_mut(12 * self.dof);
         let (world, rest) = rest.split_at_mut(3 * self.spheres.len());
-        let (cworld, rest) = rest.split_at_mut(3 * self.clusters.len());
+        let (cworld, rest) = rest.split_at_mut(3 * (self.clusters.len() + self.supers.len()));
         let bounds = &mut rest[..3 * self.links.len()];
         let mut ws = World {
             frames,
@@ -1292,6 +1541,71 @@ impl FastChecker {
                         return;
                     }
                 }
+                for &oi in &link.sets {
+                    let o = &self.sets[oi as usize];
+                    if self.obstacle::<L, REPORT, W, SetObs>(li, o, &b, hit, &mut ws) {
+                        report.push((li, self.set_names[oi as usize].clone()));
+                    } else if *hit == full || (any && *hit & !initial != 0) {
+                        return;
+                    }
+                }
+                // Rigid groups as distance fields: bound, clusters, spheres.
+                for &fi in &link.sdfs {
+                    let o = &self.sdfs[fi as usize];
+                    let g = o.frame;
+                    let frame: Option<[[f32; L]; 12]> = g.and_then(|g| {
+                        ws.frames
+                            .get(12 * g..12 * g + 12)
+                            .and_then(|f| <[[f32; L]; 12]>::try_from(f).ok())
+                    });
+                    let m = pack::<L, W>(&sdf_lanes::<L>(
+                        o,
+                        frame.as_ref(),
+                        &b[0],
+                        &b[1],
+                        &b[2],
+                        link.bound[3],
+                    ));
+                    if !needs::<REPORT>(m, *hit) {
+                        continue;
+                    }
+                    self.ensure_clusters(li, &mut ws);
+                    let before = *hit;
+                    for ci in link.clusters.clone() {
+                        let c = &self.clusters[ci];
+                        let mc = m & pack::<L, W>(&sdf_lanes::<L>(
+                            o,
+                            frame.as_ref(),
+                            &ws.cworld[3 * ci],
+                            &ws.cworld[3 * ci + 1],
+                            &ws.cworld[3 * ci + 2],
+                            c.bound[3],
+                        ));
+                        if !needs::<REPORT>(mc, *hit) {
+                            continue;
+                        }
+                        self.ensure(li, &mut ws);
+                        let mut acc = [f32::INFINITY; L];
+                        for si in c.spheres.clone() {
+                            let t = sdf_lanes::<L>(
+                                o,
+                                frame.as_ref(),
+                                &ws.world[3 * si],
+                                &ws.world[3 * si + 1],
+                                &ws.world[3 * si + 2],
+                                self.spheres[si][3],
+                            );
+                            min_lanes(&mut acc, &t);
+                        }
+                        *hit |= mc & pack::<L, W>(&acc);
+                    }
+                    if REPORT && *hit & 1 != 0 && before & 1 == 0 {
+                        report.push((li, o.name.clone()));
+                        *hit &= !1;
+                    } else if *hit == full || (any && *hit & !initial != 0) {
+                        return;
+                    }
+                }
                 // Self-collision against earlier links of other variables.
                 for &pi in &link.partners {
                     let pi = pi as usize;
@@ -1320,43 +1634,52 @@ impl FastChecker {
                         if !needs::<REPORT>(mc, *hit) {
                             continue;
                         }
-                        for cj in other.clusters.clone() {
-                            let crj = self.clusters[cj].bound[3];
-                            let cb = [
-                                &ws.cworld[3 * cj],
-                                &ws.cworld[3 * cj + 1],
-                                &ws.cworld[3 * cj + 2],
-                            ];
-                            let mcc = mc & pair_test::<L, W>(ca, cb, cr + crj);
-                            if !needs::<REPORT>(mcc, *hit) {
+                        let one = other.supers.len() == 1;
+                        for sj in other.supers.clone() {
+                            let ms = if one {
+                                mc
+                            } else {
+                                let o = 3 * (self.clusters.len() + sj);
+                                let sb = [&ws.cworld[o], &ws.cworld[o + 1], &ws.cworld[o + 2]];
+                                mc & pair_test::<L, W>(ca, sb, cr + self.supers[sj].bound[3])
+                            };
+                            if !needs::<REPORT>(ms, *hit) {
                                 continue;
                             }
-                            self.ensure(li, &mut ws);
-                            self.ensure(pi, &mut ws);
-                            let mut acc = [f32::INFINITY; L];
-                            for si in self.clusters[ci].spheres.clone() {
-                                let r = self.spheres[si][3];
-                                let sa = [
-                                    &ws.world[3 * si],
-                                    &ws.world[3 * si + 1],
-                                    &ws.world[3 * si + 2],
+                            for cj in self.supers[sj].spheres.clone() {
+                                let crj = self.clusters[cj].bound[3];
+                                let cb = [
+                                    &ws.cworld[3 * cj],
+                                    &ws.cworld[3 * cj + 1],
+                                    &ws.cworld[3 * cj + 2],
                                 ];
-                                for sj in self.clusters[cj].spheres.clone() {
-                                    let rj = self.spheres[sj][3];
-                                    let sb = [
-                                        &ws.world[3 * sj],
-                                        &ws.world[3 * sj + 1],
-                                        &ws.world[3 * sj + 2],
+                                let mcc = ms & pair_test::<L, W>(ca, cb, cr + crj);
+                                if !needs::<REPORT>(mcc, *hit) {
+                                    continue;
+                                }
+                                self.ensure(li, &mut ws);
+                                self.ensure(pi, &mut ws);
+                                let mut acc = [f32::INFINITY; L];
+                                for si in self.clusters[ci].spheres.clone() {
+                                    let r = self.spheres[si][3];
+                                    let sa = [
+                                        &ws.world[3 * si],
+                                        &ws.world[3 * si + 1],
+                                        &ws.world[3 * si + 2],
                                     ];
-                                    let t = pair_lanes::<L>(sa, sb, r + rj);
-                                    for l in 0..L {
-                                        if t[l] < acc[l] {
-                                            acc[l] = t[l];
-                                        }
+                                    for sj in self.clusters[cj].spheres.clone() {
+                                        let rj = self.spheres[sj][3];
+                                        let sb = [
+                                            &ws.world[3 * sj],
+                                            &ws.world[3 * sj + 1],
+                                            &ws.world[3 * sj + 2],
+                                        ];
+                                        let t = pair_lanes::<L>(sa, sb, r + rj);
+                                        min_lanes(&mut acc, &t);
                                     }
                                 }
+                                *hit |= mcc & pack::<L, W>(&acc);
                             }
-                            *hit |= mcc & pack::<L, W>(&acc);
                         }
                     }
                     if REPORT && *hit & 1 != 0 && before & 1 == 0 {
@@ -1417,11 +1740,7 @@ impl FastChecker {
                     &ws.world[3 * si + 2],
                     r,
                 );
-                for l in 0..L {
-                    if t[l] < acc[l] {
-                        acc[l] = t[l];
-                    }
-                }
+                min_lanes(&mut acc, &t);
             }
             *hit |= mc & pack::<L, W>(&acc);
         }
@@ -1468,6 +1787,12 @@ impl FastChecker {
             let p = xform_slice::<L>(f, c[0], c[1], c[2]);
             ws.cworld[3 * ci..3 * ci + 3].copy_from_slice(&p);
         }
+        let n = self.clusters.len();
+        for si in link.supers.clone() {
+            let c = self.supers[si].bound;
+            let p = xform_slice::<L>(f, c[0], c[1], c[2]);
+            ws.cworld[3 * (n + si)..3 * (n + si) + 3].copy_from_slice(&p);
+        }
     }
 }
 
@@ -1491,17 +1816,23 @@ struct Cluster {
 
 /// Spheres per cluster: the middle level between a link's bound and its spheres.
 const CLUSTER_SIZE: usize = 8;
+/// Clusters per super-cluster: the level between a link's bound and its
+/// clusters in self-collision tests (a mesh torso has about 100 clusters).
+const SUPER_SIZE: usize = 8;
 
 /// A closed-form sphere test against an obstacle primitive.
 trait Obstacle {
     /// Bit mask of the lanes whose sphere (centre `x, y, z`, radius `r`) touches the obstacle.
+    #[inline(always)]
     fn test<const L: usize, const W: u8>(
         &self,
         x: &[f32; L],
         y: &[f32; L],
         z: &[f32; L],
         r: f32,
-    ) -> u32;
+    ) -> u32 {
+        pack::<L, W>(&self.lanes::<L>(x, y, z, r))
+    }
     /// Per lane: the test's margin, `<= 0` where the sphere touches the obstacle.
     fn lanes<const L: usize>(&self, x: &[f32; L], y: &[f32; L], z: &[f32; L], r: f32) -> [f32; L];
     /// Centre and radius of a sphere containing the obstacle.
@@ -1518,17 +1849,6 @@ impl Obstacle for BoxObs {
     fn bounding_sphere(&self) -> ([f32; 3], f32) {
         (self.c, self.br)
     }
-
-    #[inline(always)]
-    fn test<const L: usize, const W: u8>(
-        &self,
-        x: &[f32; L],
-        y: &[f32; L],
-        z: &[f32; L],
-        r: f32,
-    ) -> u32 {
-        box_test::<L, W>(self, x, y, z, r)
-    }
 }
 
 impl Obstacle for CylObs {
@@ -1540,17 +1860,6 @@ impl Obstacle for CylObs {
     #[inline(always)]
     fn bounding_sphere(&self) -> ([f32; 3], f32) {
         (self.c, self.br)
-    }
-
-    #[inline(always)]
-    fn test<const L: usize, const W: u8>(
-        &self,
-        x: &[f32; L],
-        y: &[f32; L],
-        z: &[f32; L],
-        r: f32,
-    ) -> u32 {
-        cyl_test::<L, W>(self, x, y, z, r)
     }
 }
 
@@ -1564,17 +1873,71 @@ impl Obstacle for SphObs {
     fn bounding_sphere(&self) -> ([f32; 3], f32) {
         (self.c, self.r)
     }
+}
+
+impl Obstacle for SetObs {
+    #[inline(always)]
+    fn lanes<const L: usize>(&self, x: &[f32; L], y: &[f32; L], z: &[f32; L], r: f32) -> [f32; L] {
+        let mut acc = [f32::INFINITY; L];
+        for m in &self.members[..self.n] {
+            let t = sph_lanes::<L>([m[0], m[1], m[2]], m[3], x, y, z, r);
+            min_lanes(&mut acc, &t);
+        }
+        acc
+    }
 
     #[inline(always)]
-    fn test<const L: usize, const W: u8>(
-        &self,
-        x: &[f32; L],
-        y: &[f32; L],
-        z: &[f32; L],
-        r: f32,
-    ) -> u32 {
-        sph_test::<L, W>(self.c, self.r, x, y, z, r)
+    fn bounding_sphere(&self) -> ([f32; 3], f32) {
+        (self.c, self.br)
     }
+}
+
+/// `spheres` moved by `pose`.
+fn placed_spheres(pose: &Transform, spheres: &[Sphere]) -> Vec<Sphere> {
+    spheres
+        .iter()
+        .map(|s| {
+            let c = pose.transform_point(&Vector3::from(s.center));
+            Sphere {
+                center: [c.x, c.y, c.z],
+                radius: s.radius,
+            }
+        })
+        .collect()
+}
+
+/// Splits `spheres` (reordered in place) into compact groups of at most
+/// `size`: recursive median splits of the centres along their longest
+/// extent, so each group's bounding sphere is small (a chunk of a list
+/// sorted along one axis spans the whole cross-section of a bulky link).
+fn compact_groups(spheres: &mut [Sphere], size: usize) -> Vec<std::ops::Range<usize>> {
+    fn split(s: &mut [Sphere], size: usize, at: usize, out: &mut Vec<std::ops::Range<usize>>) {
+        if s.len() <= size {
+            if !s.is_empty() {
+                out.push(at..at + s.len());
+            }
+            return;
+        }
+        let extent = |k: usize| {
+            let (lo, hi) = s
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
+                    (lo.min(x.center[k]), hi.max(x.center[k]))
+                });
+            hi - lo
+        };
+        let axis = (0..3)
+            .max_by(|&x, &y| extent(x).total_cmp(&extent(y)))
+            .unwrap_or(0);
+        s.sort_by(|x, y| x.center[axis].total_cmp(&y.center[axis]));
+        let mid = (s.len().div_ceil(size) / 2).max(1) * size;
+        let (left, right) = s.split_at_mut(mid.min(s.len()));
+        split(left, size, at, out);
+        split(right, size, at + mid, out);
+    }
+    let mut out = Vec::new();
+    split(spheres, size.max(1), 0, &mut out);
+    out
 }
 
 thread_local! {
@@ -1885,6 +2248,46 @@ fn sph_lanes<const L: usize>(
     m
 }
 
+/// `acc = min(acc, t)` lane by lane.
+#[inline(always)]
+fn min_lanes<const L: usize>(acc: &mut [f32; L], t: &[f32; L]) {
+    for l in 0..L {
+        if t[l] < acc[l] {
+            acc[l] = t[l];
+        }
+    }
+}
+
+/// Margins of spheres (centres `x, y, z` in the base frame, radius `r`)
+/// against a distance field in the frame `frame` (`[r00..r22, tx, ty, tz]`
+/// lanes; `None`: the base frame): the field's lower bound less `r`.
+#[inline(always)]
+fn sdf_lanes<const L: usize>(
+    o: &SdfObs,
+    frame: Option<&[[f32; L]; 12]>,
+    x: &[f32; L],
+    y: &[f32; L],
+    z: &[f32; L],
+    r: f32,
+) -> [f32; L] {
+    let mut m = [0.0f32; L];
+    for l in 0..L {
+        let p = match frame {
+            Some(f) => {
+                let (dx, dy, dz) = (x[l] - f[9][l], y[l] - f[10][l], z[l] - f[11][l]);
+                [
+                    f[0][l] * dx + f[3][l] * dy + f[6][l] * dz,
+                    f[1][l] * dx + f[4][l] * dy + f[7][l] * dz,
+                    f[2][l] * dx + f[5][l] * dy + f[8][l] * dz,
+                ]
+            }
+            None => [x[l], y[l], z[l]],
+        };
+        m[l] = o.sdf.lower_bound(p) - r;
+    }
+    m
+}
+
 #[inline(always)]
 fn pair_lanes<const L: usize>(a: [&[f32; L]; 3], b: [&[f32; L]; 3], r: f32) -> [f32; L] {
     let mut m = [0.0f32; L];
@@ -1918,28 +2321,6 @@ impl StateValidator for FastChecker {
     fn motion_resolution(&self) -> Option<f64> {
         Some(self.resolution)
     }
-}
-
-#[inline(always)]
-fn box_test<const L: usize, const W: u8>(
-    o: &BoxObs,
-    x: &[f32; L],
-    y: &[f32; L],
-    z: &[f32; L],
-    r: f32,
-) -> u32 {
-    pack::<L, W>(&box_lanes::<L>(o, x, y, z, r))
-}
-
-#[inline(always)]
-fn cyl_test<const L: usize, const W: u8>(
-    o: &CylObs,
-    x: &[f32; L],
-    y: &[f32; L],
-    z: &[f32; L],
-    r: f32,
-) -> u32 {
-    pack::<L, W>(&cyl_lanes::<L>(o, x, y, z, r))
 }
 
 #[inline(always)]

@@ -11,6 +11,11 @@
 //!   [`spheres`]: the sphere model it uses.
 //! - [`hull`]: convex hulls of meshes with a hill-climbing support function
 //!   ([`hull::ClimbingHull`]), the exact checker's shape for convex meshes.
+//! - `inner_cover` (internal): the tight sphere covers of meshes, every
+//!   point of the union within a stated distance of the mesh.
+//! - `sdf` (internal): grids of lower bounds on the distance to rigid groups
+//!   of links with meshes (Fetch's base, its torso and head), which the fast
+//!   checker tests later links against.
 //! - [`EdgePoints`]: the configurations every motion check tests on a
 //!   segment, shared by both checkers.
 //!
@@ -32,6 +37,8 @@ pub mod acm;
 pub mod exact;
 pub mod fast;
 pub mod hull;
+mod inner_cover;
+mod sdf;
 pub mod spheres;
 use thiserror::Error;
 

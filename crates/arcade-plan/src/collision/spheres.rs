@@ -22,14 +22,14 @@
 //!   the whole cylinder); the ring sector counts are the smallest that meet it.
 //! - **Sphere**: itself (overshoot 0).
 //! - **Capsule**: its cylinder as above plus the two end spheres.
-//! - **Mesh**: the box spanned by its vertices in the shape frame (the mesh
-//!   lies inside it), covered as a box, less the spheres that miss the convex
-//!   hull of the vertices (they cover nothing of the mesh; see [`cover_mesh`]).
-//!   The overshoot bound is then measured from that box, not from the mesh
-//!   surface. [`SphereModel::from_robot`] reads the mesh files and covers a
-//!   closed non-convex mesh by the spheres that meet its triangle surface
-//!   instead, as the exact checker tests it ([`cover_mesh_file`]); a caller's
-//!   vertex loader ([`SphereModel::from_robot_with_meshes`]) gets hull covers.
+//! - **Mesh**: the tight cover of [`super::inner_cover`] (a greedy set cover
+//!   of octree cells by spheres centred inside the shape, each reaching at
+//!   most `max_overshoot_m` out of it; the bound is measured from the shape
+//!   itself): of the convex hull of its vertices, or, for a closed mesh that
+//!   fills less than 90 % of its hull (the exact checker tests such a mesh as
+//!   its triangle surface, see [`cover_mesh_file`]), of the solid the mesh
+//!   encloses, which contains that surface. A flat mesh (no hull volume) gets
+//!   the box cover of its vertices. Mesh covers are cached per process.
 //!   ARCADE's embedded Fetch has primitives only.
 //!
 //! [`SphereModel::coverage`] reports, per link, the geometry volume, the
@@ -42,7 +42,7 @@ use arcade_core::transform::Transform;
 use nalgebra::Vector3;
 use parry3d_f64::math::{Pose, Vector};
 use parry3d_f64::query::PointQuery;
-use parry3d_f64::shape::{ConvexPolyhedron, Shape, TriMesh};
+use parry3d_f64::shape::{ConvexPolyhedron, Shape, TriMesh, TriMeshFlags};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use thiserror::Error;
@@ -115,18 +115,26 @@ pub type MeshLoader = dyn Fn(&Geometry) -> Result<Vec<[f64; 3]>, String>;
 /// Options of sphere-model generation.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SphereOptions {
-    /// Largest distance (m) by which the sphere union may reach outside the
-    /// geometry it covers (an upper bound; see the module docs).
+    /// Largest distance (m) by which the sphere union of a primitive (box,
+    /// cylinder, capsule) may reach outside it (an upper bound; see the
+    /// module docs).
     pub max_overshoot_m: f64,
+    /// The same bound for meshes, whose tight covers ([`super::inner_cover`])
+    /// place large spheres deep inside and small ones only near the surface,
+    /// so they reach a finer bound with fewer spheres than a grid (a grid at
+    /// 1 cm exceeds the sphere budget on the embedded Fetch's base box).
+    pub mesh_overshoot_m: f64,
     /// Upper bound on the spheres of one shape.
     pub max_spheres_per_shape: usize,
 }
 
 impl Default for SphereOptions {
-    /// 2 cm overshoot, at most 4096 spheres per shape.
+    /// 2 cm overshoot for primitives, 1 cm for meshes, at most 4096 spheres
+    /// per shape.
     fn default() -> Self {
         Self {
             max_overshoot_m: 0.02,
+            mesh_overshoot_m: 0.01,
             max_spheres_per_shape: 4096,
         }
     }
@@ -340,6 +348,13 @@ fn check_options(o: &SphereOptions) -> Result<(), SphereError> {
             reason: "must be positive and finite",
         });
     }
+    if !(o.mesh_overshoot_m > 0.0) || !o.mesh_overshoot_m.is_finite() {
+        return Err(SphereError::InvalidOption {
+            name: "mesh_overshoot_m",
+            value: o.mesh_overshoot_m,
+            reason: "must be positive and finite",
+        });
+    }
     if o.max_spheres_per_shape == 0 {
         return Err(SphereError::InvalidOption {
             name: "max_spheres_per_shape",
@@ -477,64 +492,188 @@ pub fn cover_geometry(
     }
 }
 
-/// Covers a mesh: the grid cover of the box its scaled vertices span (in the
-/// shape frame), less every sphere that misses the vertices' convex hull.
-///
-/// The mesh lies inside its hull and every point of the hull lies in a grid
-/// cell whose sphere therefore meets the hull, so the spheres that are kept
-/// still cover the mesh; dropping the others only shrinks the union (for a
-/// slanted link, most of the box). A sphere is dropped only when parry3d puts
-/// its centre more than its radius plus 1 um from the hull. A degenerate hull
-/// (a flat mesh) keeps the whole box cover. The overshoot bound is the box
-/// cover's (measured from the box).
+/// Covers a mesh by its vertices: the tight cover of their convex hull
+/// (see [`super::inner_cover`]: every point of the hull covered, no point of
+/// the union farther than [`SphereOptions::max_overshoot_m`] from it). A
+/// degenerate hull (a flat mesh) gets the grid cover of the box its vertices
+/// span.
 pub fn cover_mesh(
     link: &str,
     vertices: &[[f64; 3]],
     scale: [f64; 3],
     options: &SphereOptions,
 ) -> Result<ShapeCover, SphereError> {
-    let (mut cover, points) = mesh_box_cover(link, vertices, scale, options)?;
-    if let Some(hull) = ConvexPolyhedron::from_convex_hull(&points) {
-        keep_meeting(&mut cover, &hull, true);
-    }
-    Ok(cover)
+    let (lo, hi) = mesh_box(link, vertices, scale)?;
+    let points = scaled_points(vertices, scale);
+    let key = (
+        format!("vertices:{:x}", vertices_hash(&points)),
+        vertices.len() as u64,
+        0,
+        scale.map(f64::to_bits),
+        options.mesh_overshoot_m.to_bits(),
+        options.max_spheres_per_shape,
+    );
+    super::inner_cover::cached(key, || match ConvexPolyhedron::from_convex_hull(&points) {
+        Some(hull) => cover_hull(link, &hull, lo, hi, options),
+        None => box_cover(link, lo, hi, options),
+    })
 }
 
 /// Covers a mesh read from its file the way the exact checker sees it: a
-/// closed mesh that fills less than 90 % of its hull by the spheres of the
-/// box cover that meet its triangle surface (the exact checker tests such a
-/// mesh as a surface), any other by those that meet its hull
-/// ([`cover_mesh`]). Every point of the surface lies in a grid cell whose
-/// sphere then meets the surface, so the kept spheres cover it.
+/// closed mesh that fills less than 90 % of its hull (tested by the exact
+/// checker as its triangle surface) by the tight cover of the solid it
+/// encloses (which contains the surface), any other by that of its hull
+/// ([`cover_mesh`]). Covers are cached per process by content (the scaled
+/// vertices' bits and the triangle count), scale and options.
 pub fn cover_mesh_file(
     link: &str,
     mesh: &TriangleMesh,
     scale: [f64; 3],
     options: &SphereOptions,
 ) -> Result<ShapeCover, SphereError> {
-    let (mut cover, points) = mesh_box_cover(link, &mesh.vertices, scale, options)?;
-    let Some(hull) = ConvexPolyhedron::from_convex_hull(&points) else {
-        return Ok(cover);
-    };
-    let hull_volume = hull.mass_properties(1.0).mass();
-    let surface = super::exact::closed_mesh_volume(&points, &mesh.triangles)
-        .filter(|&v| v < super::exact::NON_CONVEX_FILL * hull_volume)
-        .and_then(|_| TriMesh::new(points, mesh.triangles.clone()).ok());
-    match surface {
-        Some(surface) => keep_meeting(&mut cover, &surface, false),
-        None => keep_meeting(&mut cover, &hull, true),
-    }
-    Ok(cover)
+    let (lo, hi) = mesh_box(link, &mesh.vertices, scale)?;
+    let points = scaled_points(&mesh.vertices, scale);
+    let key = (
+        format!("mesh:{:x}:{}", vertices_hash(&points), mesh.triangles.len()),
+        mesh.vertices.len() as u64,
+        1,
+        scale.map(f64::to_bits),
+        options.mesh_overshoot_m.to_bits(),
+        options.max_spheres_per_shape,
+    );
+    super::inner_cover::cached(key, || {
+        let Some(hull) = ConvexPolyhedron::from_convex_hull(&points) else {
+            return box_cover(link, lo, hi, options);
+        };
+        let hull_volume = hull.mass_properties(1.0).mass();
+        let closed = super::exact::closed_mesh_volume(&points, &mesh.triangles)
+            .filter(|&v| v < super::exact::NON_CONVEX_FILL * hull_volume);
+        let Some(volume) = closed else {
+            return cover_hull(link, &hull, lo, hi, options);
+        };
+        // Outward triangles (positive signed volume) for the inside test.
+        let six_v: f64 = mesh
+            .triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| points[i as usize]);
+                a.dot(b.cross(c))
+            })
+            .sum();
+        let triangles: Vec<[u32; 3]> = if six_v < 0.0 {
+            mesh.triangles.iter().map(|t| [t[0], t[2], t[1]]).collect()
+        } else {
+            mesh.triangles.clone()
+        };
+        match TriMesh::with_flags(points.clone(), triangles, TriMeshFlags::ORIENTED) {
+            Ok(surface) => {
+                let at = Pose::identity();
+                let sd = |p: [f64; 3]| {
+                    let x = Vector::new(p[0], p[1], p[2]);
+                    let proj = surface.project_point(&at, x, false);
+                    let d = (proj.point - x).length();
+                    if proj.is_inside { -d } else { d }
+                };
+                solid_cover(link, &sd, &sd, lo, hi, volume, options)
+            }
+            Err(_) => cover_hull(link, &hull, lo, hi, options),
+        }
+    })
 }
 
-/// The grid cover of the box spanned by the scaled `vertices`, and those
-/// vertices as parry points.
-fn mesh_box_cover(
+/// The tight cover of a convex hull: depth from the face planes inside,
+/// parry's distance outside.
+fn cover_hull(
+    link: &str,
+    hull: &ConvexPolyhedron,
+    lo: [f64; 3],
+    hi: [f64; 3],
+    options: &SphereOptions,
+) -> Result<ShapeCover, SphereError> {
+    let points = hull.points();
+    let adjacent = hull.vertices_adj_to_face();
+    let planes: Vec<(Vector, f64)> = hull
+        .faces()
+        .iter()
+        .filter_map(|f| {
+            let v = points.get(*adjacent.get(f.first_vertex_or_edge as usize)? as usize)?;
+            Some((f.normal, f.normal.dot(*v)))
+        })
+        .collect();
+    let at = Pose::identity();
+    // The largest face-plane distance: the depth inside, a lower bound outside.
+    let planar = |p: [f64; 3]| {
+        let x = Vector::new(p[0], p[1], p[2]);
+        planes
+            .iter()
+            .map(|(n, d)| n.dot(x) - d)
+            .fold(f64::NEG_INFINITY, f64::max)
+    };
+    let sd = |p: [f64; 3]| {
+        let phi = planar(p);
+        if phi <= 0.0 {
+            phi
+        } else {
+            hull.distance_to_point(&at, Vector::new(p[0], p[1], p[2]), true)
+        }
+    };
+    let volume = hull.mass_properties(1.0).mass();
+    solid_cover(link, &sd, &planar, lo, hi, volume, options)
+}
+
+fn solid_cover(
+    link: &str,
+    sd: &dyn Fn([f64; 3]) -> f64,
+    bound: &dyn Fn([f64; 3]) -> f64,
+    lo: [f64; 3],
+    hi: [f64; 3],
+    volume: f64,
+    options: &SphereOptions,
+) -> Result<ShapeCover, SphereError> {
+    super::inner_cover::cover_solid(
+        sd,
+        bound,
+        lo,
+        hi,
+        options.mesh_overshoot_m,
+        options.max_spheres_per_shape,
+        volume,
+    )
+    .map_err(|_| SphereError::TooManySpheres {
+        link: link.to_owned(),
+        max_overshoot_m: options.mesh_overshoot_m,
+        max_spheres: options.max_spheres_per_shape,
+    })
+}
+
+/// The grid cover of the box `lo..hi`.
+fn box_cover(
+    link: &str,
+    lo: [f64; 3],
+    hi: [f64; 3],
+    options: &SphereOptions,
+) -> Result<ShapeCover, SphereError> {
+    let c = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
+    let h = [0, 1, 2].map(|k| 0.5 * (hi[k] - lo[k]));
+    cover_box(link, c, h, options)
+}
+
+/// A hash of the points' bits (the cache key of a vertex cloud).
+fn vertices_hash(points: &[Vector]) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for p in points {
+        [p.x, p.y, p.z].map(f64::to_bits).hash(&mut h);
+    }
+    h.finish()
+}
+
+/// The box spanned by the scaled `vertices`.
+fn mesh_box(
     link: &str,
     vertices: &[[f64; 3]],
     scale: [f64; 3],
-    options: &SphereOptions,
-) -> Result<(ShapeCover, Vec<Vector>), SphereError> {
+) -> Result<([f64; 3], [f64; 3]), SphereError> {
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for v in vertices {
@@ -556,10 +695,7 @@ fn mesh_box_cover(
             reason: "mesh without vertices".to_owned(),
         });
     }
-    let c = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
-    let h = [0, 1, 2].map(|k| 0.5 * (hi[k] - lo[k]));
-    let cover = cover_box(link, c, h, options)?;
-    Ok((cover, scaled_points(vertices, scale)))
+    Ok((lo, hi))
 }
 
 fn scaled_points(vertices: &[[f64; 3]], scale: [f64; 3]) -> Vec<Vector> {
@@ -567,16 +703,6 @@ fn scaled_points(vertices: &[[f64; 3]], scale: [f64; 3]) -> Vec<Vector> {
         .iter()
         .map(|v| Vector::new(v[0] * scale[0], v[1] * scale[1], v[2] * scale[2]))
         .collect()
-}
-
-/// Keeps the spheres of `cover` whose centre lies within their radius (plus
-/// 1 um) of `shape` (`solid`: distance 0 inside it).
-fn keep_meeting(cover: &mut ShapeCover, shape: &dyn PointQuery, solid: bool) {
-    let at = Pose::identity();
-    cover.spheres.retain(|sphere| {
-        let centre = Vector::new(sphere.center[0], sphere.center[1], sphere.center[2]);
-        shape.distance_to_point(&at, centre, solid) <= sphere.radius + 1e-6
-    });
 }
 
 /// Grid cover of the box with half sides `h` centred at `c`.
@@ -790,7 +916,7 @@ mod tests {
     }
 
     #[test]
-    fn mesh_cover_keeps_only_spheres_that_meet_the_hull_and_covers_it() {
+    fn mesh_cover_covers_the_hull_within_the_overshoot_bound() {
         // A slanted slab: a 30 x 4 x 4 cm bar turned by 0.6 rad in the xy plane, as the
         // vertices of its 8 corners (a mesh's vertex cloud), scaled by 1.5 in x.
         let (c, sn) = (0.6f64.cos(), 0.6f64.sin());
@@ -806,6 +932,7 @@ mod tests {
         let scale = [1.5, 1.0, 1.0];
         let o = SphereOptions {
             max_overshoot_m: 0.005,
+            mesh_overshoot_m: 0.005,
             ..SphereOptions::default()
         };
         let cover = cover_mesh("bar", &corners, scale, &o).unwrap();
@@ -841,6 +968,27 @@ mod tests {
             );
             let p = [0, 1, 2].map(|k| (a * u[k] + b * v[k] + cc * w[k]) * scale[k]);
             assert!(cover.spheres.iter().any(|s| s.contains(p)), "{p:?}");
+        }
+        // No point of the union is farther than the bound from the (scaled) bar: its hull,
+        // measured by parry.
+        assert!(cover.overshoot_bound_m <= o.mesh_overshoot_m + 1e-9);
+        let points: Vec<Vector> = scaled
+            .iter()
+            .map(|p| Vector::new(p[0], p[1], p[2]))
+            .collect();
+        let hull = ConvexPolyhedron::from_convex_hull(&points).unwrap();
+        for s in &cover.spheres {
+            for _ in 0..50 {
+                let d = [0; 3].map(|_| rng.random_range(-1.0..=1.0f64));
+                let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt().max(1e-9);
+                let p = Vector::new(
+                    s.center[0] + s.radius * d[0] / n,
+                    s.center[1] + s.radius * d[1] / n,
+                    s.center[2] + s.radius * d[2] / n,
+                );
+                let gap = hull.distance_to_point(&Pose::identity(), p, true);
+                assert!(gap <= o.mesh_overshoot_m + 1e-6, "{gap} m out at {p:?}");
+            }
         }
     }
 
@@ -897,7 +1045,13 @@ mod tests {
         let tiny = SphereOptions {
             max_overshoot_m: 1e-6,
             max_spheres_per_shape: 10,
+            ..SphereOptions::default()
         };
+        let bad_mesh = SphereOptions {
+            mesh_overshoot_m: 0.0,
+            ..SphereOptions::default()
+        };
+        assert!(cover_geometry("l", &g, &bad_mesh).is_err());
         assert!(matches!(
             cover_geometry("l", &g, &tiny),
             Err(SphereError::TooManySpheres { .. })

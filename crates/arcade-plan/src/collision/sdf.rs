@@ -1,0 +1,360 @@
+//! Distance grids of rigid groups of robot links, for the fast checker.
+//!
+//! # Why our own
+//!
+//! Links that never move relative to each other (Fetch's base; its torso
+//! with the head held) face the moving arm as one rigid body. Testing the
+//! arm's spheres against *their* spheres puts the overshoot of both covers
+//! between two surfaces that are often a centimetre apart (Fetch's
+//! `shoulder_lift_link` and `torso_lift_link`), and costs sphere pairs by
+//! the thousand on meshes. A grid of lower bounds on the distance to the
+//! group's exact geometry (parry3d's shapes, as the exact checker tests
+//! them) answers a sphere in one lookup with no overshoot on the group's
+//! side. Rust's robotics crates offer no such field of parry shapes (parry
+//! answers one point at a time, too slowly for the inner loop), so we build
+//! it from parry's point queries.
+//!
+//! # The bound
+//!
+//! Grid point `v` stores `d(v)`, parry's distance from `v` to the group's
+//! geometry (0 inside a convex shape; a non-convex mesh, which the exact
+//! checker tests as its triangle surface, by the distance to its
+//! triangles), rounded down. Distance is 1-Lipschitz, so for any point `p`
+//! and any grid point `v`, `d(p) >= d(v) - |p - v|`; also `d(p)` is at
+//! least the distance from `p` to the geometry's bounding box.
+//! [`Sdf::lower_bound`] returns the larger of the two, with `v` the grid
+//! point nearest `p` (clamped to the grid): never more than the true
+//! distance, within about half a grid diagonal of it near the geometry. A
+//! sphere of radius `r` at `p` is flagged when the bound is at most `r`, so
+//! a sphere that touches the geometry is always flagged.
+//!
+//! Building: grid points are filled in blocks of 4 x 4 x 4; parry is asked
+//! at a block's centre `c`, and where that distance exceeds the block's
+//! half diagonal by [`FAR_M`] the block's points get the bound
+//! `d(c) - |v - c|` (still a lower bound, and far from anything a sphere
+//! test needs precisely) instead of a query each. Blocks are computed in
+//! parallel (rayon); the result does not depend on the thread count.
+//!
+//! Each link of a group gets its own field on one grid for the whole group;
+//! the links a moving link must not touch (those the allowed-collision
+//! matrix leaves) are their union: the point-wise minimum, still a lower
+//! bound on the distance to the union of their geometry, with the box
+//! around their boxes. Fields and unions are cached per process by
+//! geometry; with the official Fetch description the mesh covers and fields
+//! take about 11 s to build (2 threads), once.
+//!
+//! A grid spacing of 1 cm gives a bound within about 9 mm of the distance
+//! near the geometry. On 20 MotionBenchMaker worlds with 2 cm mesh covers,
+//! the fields took the share of exactly free configurations the spheres
+//! flag from 29.5 % to 19.4 % and the fast checker from 0.16 to 0.41 M
+//! configurations per second (`mbm_bench --conservatism`, `--rates`); with
+//! the default 1 cm covers the spheres flag 11.2 %.
+
+use std::collections::HashMap;
+use std::hash::{Hash, Hasher};
+use std::sync::{Arc, Mutex, OnceLock};
+
+use parry3d_f64::math::{Pose, Vector};
+use parry3d_f64::shape::SharedShape;
+use rayon::prelude::*;
+
+/// Grid spacing (m).
+pub(crate) const SPACING_M: f64 = 0.01;
+/// Grid margin around the geometry's bounding box (m).
+const MARGIN_M: f64 = 0.05;
+/// Beyond this distance (m) plus a block's half diagonal, a block's points
+/// get the bound from its centre.
+const FAR_M: f64 = 0.08;
+/// Most grid points of one field.
+const MAX_POINTS: usize = 40_000_000;
+/// Points per block side.
+const BLOCK: usize = 4;
+
+/// One shape of a group: its pose in the group's frame, the shape, and
+/// whether it is a triangle surface (distance to its triangles) rather than a
+/// solid.
+pub(crate) struct GroupShape {
+    pub pose: Pose,
+    pub shape: SharedShape,
+    pub surface: bool,
+}
+
+/// A grid of lower bounds on the distance to a group's geometry (see the
+/// module docs), in the group's frame.
+#[derive(Debug)]
+pub(crate) struct Sdf {
+    origin: [f32; 3],
+    spacing: f32,
+    n: [usize; 3],
+    d: Vec<f32>,
+    /// The geometry's bounding box.
+    lo: [f32; 3],
+    hi: [f32; 3],
+}
+
+/// A grid: origin, spacing and point counts (shared by the fields of one
+/// group's links, so that a set of them combines point by point).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Grid {
+    origin: [f64; 3],
+    n: [usize; 3],
+}
+
+impl Grid {
+    /// The grid over the box of `shapes` with [`MARGIN_M`] around it, or
+    /// `None` when there are no finite shapes or it would be too large.
+    #[cfg(test)]
+    pub(crate) fn around(shapes: &[GroupShape]) -> Option<Grid> {
+        Self::around_refs(&shapes.iter().collect::<Vec<_>>())
+    }
+
+    /// [`Grid::around`] of borrowed shapes.
+    pub(crate) fn around_refs(shapes: &[&GroupShape]) -> Option<Grid> {
+        let (lo, hi) = bounds(shapes.iter().copied())?;
+        let origin = [0, 1, 2].map(|k| lo[k] - MARGIN_M);
+        let n = [0, 1, 2].map(|k| ((hi[k] + MARGIN_M - origin[k]) / SPACING_M).ceil() as usize + 1);
+        (n.iter().product::<usize>() <= MAX_POINTS).then_some(Grid { origin, n })
+    }
+
+    /// The grid's bits, for cache keys.
+    pub(crate) fn key(&self) -> [u64; 6] {
+        [
+            self.origin[0].to_bits(),
+            self.origin[1].to_bits(),
+            self.origin[2].to_bits(),
+            self.n[0] as u64,
+            self.n[1] as u64,
+            self.n[2] as u64,
+        ]
+    }
+}
+
+/// The box of `shapes` (`None` when empty or not finite).
+fn bounds<'a>(shapes: impl IntoIterator<Item = &'a GroupShape>) -> Option<([f64; 3], [f64; 3])> {
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for s in shapes {
+        let aabb = s.shape.compute_aabb(&s.pose);
+        for k in 0..3 {
+            lo[k] = lo[k].min(aabb.mins[k]);
+            hi[k] = hi[k].max(aabb.maxs[k]);
+        }
+    }
+    lo.iter()
+        .chain(&hi)
+        .all(|v| v.is_finite())
+        .then_some((lo, hi))
+}
+
+/// Fields cached per process by key.
+fn cache() -> &'static Mutex<HashMap<u64, Arc<Sdf>>> {
+    static CACHE: OnceLock<Mutex<HashMap<u64, Arc<Sdf>>>> = OnceLock::new();
+    CACHE.get_or_init(Default::default)
+}
+
+fn cached_or(key: u64, make: impl FnOnce() -> Option<Sdf>) -> Option<Arc<Sdf>> {
+    if let Some(s) = cache().lock().ok().and_then(|m| m.get(&key).cloned()) {
+        return Some(s);
+    }
+    let sdf = Arc::new(make()?);
+    if let Ok(mut m) = cache().lock() {
+        m.insert(key, sdf.clone());
+    }
+    Some(sdf)
+}
+
+impl Sdf {
+    /// The field of `shapes` on `grid` (cached by `key`, which must identify
+    /// the geometry and the grid).
+    pub(crate) fn cached(key: u64, shapes: &[GroupShape], grid: Grid) -> Option<Arc<Sdf>> {
+        cached_or(key, || Self::build(shapes, grid))
+    }
+
+    /// The field of the union of `fields` (all on one grid): the smaller
+    /// bound at each point, the box around all their boxes (cached by `key`).
+    pub(crate) fn union(key: u64, fields: &[Arc<Sdf>]) -> Option<Arc<Sdf>> {
+        let (first, rest) = fields.split_first()?;
+        if rest.is_empty() {
+            return Some(first.clone());
+        }
+        cached_or(key, || {
+            let mut out = Sdf {
+                d: first.d.clone(),
+                ..**first
+            };
+            for f in rest {
+                if f.n != out.n || f.origin != out.origin {
+                    return None;
+                }
+                for (a, b) in out.d.iter_mut().zip(&f.d) {
+                    *a = a.min(*b);
+                }
+                for k in 0..3 {
+                    out.lo[k] = out.lo[k].min(f.lo[k]);
+                    out.hi[k] = out.hi[k].max(f.hi[k]);
+                }
+            }
+            Some(out)
+        })
+    }
+
+    fn build(shapes: &[GroupShape], grid: Grid) -> Option<Sdf> {
+        let (lo, hi) = bounds(shapes)?;
+        let g = SPACING_M;
+        let (origin, n) = (grid.origin, grid.n);
+        let dist = |p: [f64; 3]| {
+            let x = Vector::new(p[0], p[1], p[2]);
+            shapes
+                .iter()
+                .map(|s| s.shape.distance_to_point(&s.pose, x, !s.surface))
+                .fold(f64::INFINITY, f64::min)
+        };
+        let point = |i: [usize; 3]| [0, 1, 2].map(|k| origin[k] + i[k] as f64 * g);
+        let blocks = n.map(|m| m.div_ceil(BLOCK));
+        let half_diag = 0.5 * (BLOCK as f64 - 1.0) * g * 3f64.sqrt();
+        let values: Vec<Vec<f32>> = (0..blocks[0] * blocks[1] * blocks[2])
+            .into_par_iter()
+            .map(|b| {
+                let bi = [
+                    b / (blocks[1] * blocks[2]),
+                    b / blocks[2] % blocks[1],
+                    b % blocks[2],
+                ];
+                let first = bi.map(|x| x * BLOCK);
+                let centre = [0, 1, 2].map(|k| origin[k] + (first[k] as f64 + 1.5) * g);
+                let dc = dist(centre);
+                let far = dc > half_diag + FAR_M;
+                let mut out = Vec::with_capacity(BLOCK * BLOCK * BLOCK);
+                for i in 0..BLOCK {
+                    for j in 0..BLOCK {
+                        for l in 0..BLOCK {
+                            let v = point([first[0] + i, first[1] + j, first[2] + l]);
+                            let d = if far {
+                                let e = (0..3).map(|k| (v[k] - centre[k]).powi(2)).sum::<f64>();
+                                dc - e.sqrt()
+                            } else {
+                                dist(v)
+                            };
+                            // Rounded down to f32, less 1 um for the lookup's f32 arithmetic.
+                            out.push((d - 1e-6) as f32 - f32::EPSILON * d.abs() as f32);
+                        }
+                    }
+                }
+                out
+            })
+            .collect();
+        let mut d = vec![0.0f32; n[0] * n[1] * n[2]];
+        for (b, vals) in values.iter().enumerate() {
+            let bi = [
+                b / (blocks[1] * blocks[2]),
+                b / blocks[2] % blocks[1],
+                b % blocks[2],
+            ];
+            let mut it = vals.iter();
+            for i in 0..BLOCK {
+                for j in 0..BLOCK {
+                    for l in 0..BLOCK {
+                        let Some(&v) = it.next() else { continue };
+                        let idx = [bi[0] * BLOCK + i, bi[1] * BLOCK + j, bi[2] * BLOCK + l];
+                        if idx[0] < n[0] && idx[1] < n[1] && idx[2] < n[2] {
+                            d[(idx[0] * n[1] + idx[1]) * n[2] + idx[2]] = v;
+                        }
+                    }
+                }
+            }
+        }
+        Some(Sdf {
+            origin: origin.map(|v| v as f32),
+            spacing: g as f32,
+            n,
+            d,
+            lo: lo.map(|v| v as f32),
+            hi: hi.map(|v| v as f32),
+        })
+    }
+
+    /// A lower bound on the distance from `p` (group frame) to the geometry.
+    #[inline(always)]
+    pub(crate) fn lower_bound(&self, p: [f32; 3]) -> f32 {
+        let mut box2 = 0.0f32;
+        let mut idx = 0usize;
+        let mut e2 = 0.0f32;
+        for (k, &x) in p.iter().enumerate() {
+            let out = (self.lo[k] - x).max(x - self.hi[k]).max(0.0);
+            box2 += out * out;
+            let t = ((x - self.origin[k]) / self.spacing).round();
+            let i = t.clamp(0.0, (self.n[k] - 1) as f32) as usize;
+            let v = self.origin[k] + i as f32 * self.spacing;
+            e2 += (x - v) * (x - v);
+            idx = idx * self.n[k] + i;
+        }
+        let grid = self.d.get(idx).copied().unwrap_or(0.0) - e2.sqrt();
+        // The box bound in f32: shrink by a relative ulp-scale slack.
+        let boxed = box2.sqrt() * (1.0 - 1e-6) - 1e-6;
+        grid.max(boxed)
+    }
+}
+
+/// A cache key of a group's geometry: the shapes' poses (bits) and
+/// descriptions.
+pub(crate) fn geometry_key(items: &[(String, [f64; 16])], grid: &Grid) -> u64 {
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    SPACING_M.to_bits().hash(&mut h);
+    grid.key().hash(&mut h);
+    for (desc, m) in items {
+        desc.hash(&mut h);
+        m.map(f64::to_bits).hash(&mut h);
+    }
+    h.finish()
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_bound_never_exceeds_parrys_distance_and_is_close_near_the_geometry() {
+        let shapes = vec![
+            GroupShape {
+                pose: Pose::translation(0.1, 0.0, 0.0),
+                shape: SharedShape::cuboid(0.1, 0.05, 0.2),
+                surface: false,
+            },
+            GroupShape {
+                pose: Pose::translation(-0.2, 0.1, 0.1),
+                shape: SharedShape::ball(0.07),
+                surface: false,
+            },
+        ];
+        let sdf = Sdf::build(&shapes, Grid::around(&shapes).unwrap()).unwrap();
+        // The union of the two shapes' fields on the same grid is the field of both.
+        let grid = Grid::around(&shapes).unwrap();
+        let parts: Vec<Arc<Sdf>> = shapes
+            .chunks(1)
+            .map(|one| Arc::new(Sdf::build(one, grid).unwrap()))
+            .collect();
+        let union = Sdf::union(0x5eed, &parts).unwrap();
+        assert_eq!((union.lo, union.hi), (sdf.lo, sdf.hi));
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut worst = 0.0f64;
+        for _ in 0..50_000 {
+            let p = [0; 3].map(|_| rng.random_range(-0.6..0.6));
+            let x = Vector::new(p[0], p[1], p[2]);
+            let d = shapes
+                .iter()
+                .map(|s| s.shape.distance_to_point(&s.pose, x, true))
+                .fold(f64::INFINITY, f64::min);
+            for field in [&sdf, &*union] {
+                let b = f64::from(field.lower_bound(p.map(|v| v as f32)));
+                assert!(b <= d + 1e-6, "bound {b} above the distance {d} at {p:?}");
+                if d < 0.05 {
+                    worst = worst.max(d - b);
+                }
+            }
+        }
+        // Near the geometry the bound is within a grid diagonal of the distance.
+        assert!(worst <= 3f64.sqrt() * SPACING_M + 1e-4, "{worst}");
+    }
+}
