@@ -503,6 +503,7 @@ pub fn cover_mesh(
     scale: [f64; 3],
     options: &SphereOptions,
 ) -> Result<ShapeCover, SphereError> {
+    check_options(options)?;
     let (lo, hi) = mesh_box(link, vertices, scale)?;
     let points = scaled_points(vertices, scale);
     let key = (
@@ -531,6 +532,7 @@ pub fn cover_mesh_file(
     scale: [f64; 3],
     options: &SphereOptions,
 ) -> Result<ShapeCover, SphereError> {
+    check_options(options)?;
     let (lo, hi) = mesh_box(link, &mesh.vertices, scale)?;
     let points = scaled_points(&mesh.vertices, scale);
     let key = (
@@ -1052,6 +1054,17 @@ mod tests {
             ..SphereOptions::default()
         };
         assert!(cover_geometry("l", &g, &bad_mesh).is_err());
+        let corners = [
+            [0.0, 0.0, 0.0],
+            [0.1, 0.0, 0.0],
+            [0.0, 0.1, 0.0],
+            [0.0, 0.0, 0.1],
+        ];
+        let nan_mesh = SphereOptions {
+            mesh_overshoot_m: f64::NAN,
+            ..SphereOptions::default()
+        };
+        assert!(cover_mesh("l", &corners, [1.0; 3], &nan_mesh).is_err());
         assert!(matches!(
             cover_geometry("l", &g, &tiny),
             Err(SphereError::TooManySpheres { .. })
