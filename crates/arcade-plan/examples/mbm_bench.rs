@@ -106,6 +106,7 @@ struct Args {
     coarse_resolution: Option<f64>,
     range: Option<f64>,
     balance_trees: bool,
+    far_end_first: bool,
     conservatism: usize,
 }
 
@@ -147,6 +148,7 @@ fn parse_args() -> Result<Args, BoxError> {
         coarse_resolution: Some(DEFAULT_COARSE_RESOLUTION_RAD),
         range: None,
         balance_trees: PlannerOptions::default().balance_trees,
+        far_end_first: true,
         conservatism: 0,
     };
     let mut it = std::env::args().skip(1);
@@ -174,6 +176,7 @@ fn parse_args() -> Result<Args, BoxError> {
             }
             "--range" => a.range = Some(positive(&flag, value()?.parse()?)?),
             "--no-balance" => a.balance_trees = false,
+            "--no-far-end-first" => a.far_end_first = false,
             "--conservatism" => a.conservatism = value()?.parse()?,
             "--rates" => a.rates = true,
             "--no-rates" => a.rates = false,
@@ -208,7 +211,7 @@ fn parse_args() -> Result<Args, BoxError> {
                     "mbm_bench [--mbm-dir DIR] [--sets a,b] [--limit N] [--urdf FILE] [--package-dir DIR] \
                      [--srdf FILE] [--time-limit-ms MS] [--seed S] [--planning-resolution RAD] \
                      [--resolution RAD] [--validator auto|confirmed|fast|exact] [--fast-resolution RAD] \
-                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--no-balance] \
+                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--no-balance] [--no-far-end-first] \
                      [--tabletop N] [--no-rates] [--conservatism N] [--json FILE]\n\
                      --planning-resolution: motion-check joint step of the confirmed/exact validator \
                      (default {DEFAULT_MOTION_RESOLUTION_RAD} rad); --resolution: joint step of the \
@@ -216,7 +219,8 @@ fn parse_args() -> Result<Args, BoxError> {
                      --coarse-resolution: motion step of the trees of lazy plans (default \
                      {DEFAULT_COARSE_RESOLUTION_RAD} rad; off: plan at the planning resolution); --range: \
                      the planner's longest extension step (default: PlannerOptions' default); --no-balance: \
-                     the trees take turns instead of the smaller one extending"
+                     the trees take turns instead of the smaller one extending; --no-far-end-first: the trees' \
+                     motions do not test their far end before the other points"
                 );
                 std::process::exit(0);
             }
@@ -581,7 +585,9 @@ fn plan_one(
             .is_some_and(|c| c > confirmed.resolution_rad());
     let result = match args.coarse_resolution {
         Some(c) if lazy => {
-            let trees = confirmed.with_resolution(c)?.with_far_end_first(true);
+            let trees = confirmed
+                .with_resolution(c)?
+                .with_far_end_first(args.far_end_first);
             planner.plan_lazy(&p.start, &p.goal, &trees, validator)
         }
         _ => planner.plan(&p.start, &p.goal, validator),
@@ -968,6 +974,7 @@ fn run() -> Result<(), BoxError> {
             "coarse_resolution": args.coarse_resolution,
             "range": args.range.unwrap_or(PlannerOptions::default().range),
             "balance_trees": args.balance_trees,
+            "far_end_first": args.far_end_first,
             "validator": args.validator,
             "seed": args.seed,
         }),

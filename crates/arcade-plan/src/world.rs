@@ -434,17 +434,33 @@ impl<'a> Confirmed<'a> {
     /// [`Confirmed::with_far_end_first`]), then the fast checker on every
     /// point, the exact one deciding those it flags.
     fn motion_spheres_first(&self, a: &[f64], b: &[f64]) -> bool {
-        let exact = self.exact;
-        if self.far_end_first {
-            let Some(edge) = EdgePoints::new(a, b, self.resolution_rad) else {
-                return false;
-            };
-            if !self.exact_points(&edge, std::iter::once(edge.steps())) {
-                return false;
-            }
+        if self.far_end_first && !self.exact_flagged(b) {
+            return false;
         }
         self.fast
-            .is_motion_valid_confirmed(a, b, self.resolution_rad, &mut |q| exact.is_valid(q))
+            .is_motion_valid_confirmed(a, b, self.resolution_rad, &mut |q| self.exact_flagged(q))
+    }
+
+    /// Whether configuration `q` is free of the exact geometry (limits not
+    /// checked), the spheres first. Only the pairs the spheres flag
+    /// go to the exact checker ([`FastChecker::flagged_pairs`],
+    /// [`ExactChecker::contact_among`]): a pair they pass is free of the
+    /// exact geometry too, so the answer is the exact checker's on every
+    /// pair. Where the two checkers were not built from the same robot,
+    /// group and scene, or the fixed links touch the scene, every pair is
+    /// checked ([`ExactChecker::is_valid`]).
+    fn exact_flagged(&self, q: &[f64]) -> bool {
+        if self.fast.pairs_key() == self.exact.pairs_key() {
+            let contact = self.exact.contact_among(q, |touches| {
+                self.fast.flagged_pairs(q, &mut |link, others| {
+                    others.iter().any(|&other| touches(link, other))
+                })
+            });
+            if let Some(Some(contact)) = contact {
+                return !contact;
+            }
+        }
+        self.exact.is_valid(q)
     }
 }
 
@@ -454,13 +470,20 @@ impl StateValidator for Confirmed<'_> {
     }
 
     fn is_valid(&self, q: &[f64]) -> bool {
-        self.exact.within_limits(q)
-            && ((self.spheres && self.fast.is_valid(q)) || self.exact.is_valid(q))
+        // A contact at every configuration (a fixed link in the scene, two
+        // links that move together) is the exact checker's to know.
+        self.exact.static_contact().is_none()
+            && self.exact.within_limits(q)
+            && if self.spheres {
+                self.exact_flagged(q)
+            } else {
+                self.exact.is_valid(q)
+            }
     }
 
     fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
         let exact = self.exact;
-        if !(exact.within_limits(a) && exact.within_limits(b)) {
+        if exact.static_contact().is_some() || !(exact.within_limits(a) && exact.within_limits(b)) {
             return false;
         }
         // Mostly blocked (far end first) and mostly free motions are timed apart.

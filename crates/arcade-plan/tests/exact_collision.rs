@@ -328,6 +328,41 @@ fn a_fixed_link_in_the_scene_invalidates_every_configuration() {
     assert!(!c.is_valid(&ZERO));
 }
 
+/// Two links that the same group joint carries (the wrist roll link and the
+/// gripper fixed to it) never move relative to each other: checked once,
+/// and when they touch every configuration is in collision, for the exact
+/// checker and for the planning validator (whose spheres never test them).
+#[test]
+fn links_that_move_together_are_checked_once() {
+    let robot = fetch();
+    let chain = arm(&robot);
+    let mut acm = AllowedCollisionMatrix::new();
+    for (a, b, reason) in AllowedCollisionMatrix::fetch().unwrap().iter() {
+        let pair = [a, b];
+        if !(pair.contains(&"wrist_roll_link") && pair.contains(&"gripper_link")) {
+            acm.allow(a, b, reason);
+        }
+    }
+    let scene = Scene::default();
+    let c = ExactChecker::new(&robot, &chain, &scene, acm.clone()).unwrap();
+    let (first, second) = c.static_contact().expect("the wrist touches the gripper");
+    let mut names = [first.as_str(), second.as_str()];
+    names.sort();
+    assert_eq!(names, ["gripper_link", "wrist_roll_link"]);
+    assert!(!c.is_valid(&ZERO));
+    assert!(c.contacts(&ZERO).len() == 2, "{:?}", c.contacts(&ZERO));
+    let world = arcade_plan::world::World::new(&robot, &chain, &scene, Some(acm)).unwrap();
+    assert!(
+        world.fast.is_valid(&ZERO),
+        "the spheres never test the pair"
+    );
+    assert!(!world.validator(true).is_valid(&ZERO));
+    assert!(!world.planning_validator().is_valid(&ZERO));
+    // With the pair allowed (Fetch's matrix), the same configuration is free.
+    assert!(checker(&scene).static_contact().is_none());
+    assert!(checker(&scene).is_valid(&ZERO));
+}
+
 #[test]
 fn paths_are_checked_at_the_stated_resolution() {
     let robot = fetch();

@@ -429,6 +429,55 @@ fn agreement(
     (accepted, rejected, via_exact)
 }
 
+/// The spheres-first validator hands only the pairs the spheres flag to the
+/// exact checker: on configurations the spheres flag (free ones near the
+/// clutter and the tuck, and ones in contact) it answers as the exact checker
+/// testing every pair does.
+#[test]
+fn only_the_pairs_the_spheres_flag_go_to_the_exact_checker_with_the_same_answers() {
+    let robot = fetch();
+    for (label, chain, scene) in [
+        (
+            "pick_and_place, arm",
+            arm(&robot),
+            Scene::embedded("pick_and_place").unwrap(),
+        ),
+        (
+            "cluttered, arm_with_torso",
+            arm_with_torso(&robot),
+            cluttered_scene(),
+        ),
+    ] {
+        let world = World::new(&robot, &chain, &scene, None).unwrap();
+        let confirmed = world.validator(true);
+        let mut rng = ChaCha8Rng::seed_from_u64(77);
+        let (mut flagged_free, mut flagged_contact) = (0, 0);
+        let mut q = common::random_q(&chain, &mut rng);
+        for i in 0..4000 {
+            // Random configurations, and small steps from them (near the last one).
+            q = if i % 2 == 0 {
+                common::random_q(&chain, &mut rng)
+            } else {
+                step_within_limits(&chain, &q, &random_offset(chain.dof(), 0.2, &mut rng))
+            };
+            let exact = world.exact.is_valid(&q);
+            assert_eq!(confirmed.is_valid(&q), exact, "{label}: {q:?}");
+            if !world.fast.is_valid(&q) {
+                if exact {
+                    flagged_free += 1;
+                } else {
+                    flagged_contact += 1;
+                }
+            }
+        }
+        println!("{label}: {flagged_free} flagged and free, {flagged_contact} flagged in contact");
+        assert!(
+            flagged_free >= 20 && flagged_contact >= 200,
+            "{label}: {flagged_free} {flagged_contact}"
+        );
+    }
+}
+
 #[test]
 fn the_planning_validator_accepts_exactly_what_the_exact_recheck_accepts() {
     let robot = fetch();

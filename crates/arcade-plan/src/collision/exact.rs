@@ -17,8 +17,10 @@
 //!   group's joints lies between it and the root (held joints, such as the
 //!   torso in Fetch's `arm` group, do not count). Moving links are checked
 //!   against the scene, against fixed links and against each other; fixed links
-//!   never against each other. Fixed links against the scene are checked once,
-//!   when the checker is built: such a contact makes every configuration
+//!   never against each other. Pairs that never move relative to each other
+//!   (fixed links against the scene; two links that the same group joint,
+//!   and no other, carries) are checked once, when the checker is built:
+//!   such a contact makes every configuration
 //!   invalid (as in MoveIt) and is reported by [`ExactChecker::static_contact`].
 //! - **Allowed pairs**: the [`AllowedCollisionMatrix`] (robot links, or a
 //!   link and a scene object by name) plus the scene's `allowed_collisions`.
@@ -73,6 +75,7 @@ use parry3d_f64::query::{DefaultQueryDispatcher, QueryDispatcher, contact, inter
 use parry3d_f64::shape::{Cuboid, Shape, SharedShape};
 
 use super::acm::AllowedCollisionMatrix;
+use super::fast::Other;
 use super::hull::ClimbingHull;
 use super::{CollisionError, EdgePoints, MAX_EDGE_STEPS};
 use crate::validity::StateValidator;
@@ -413,6 +416,21 @@ struct Placed {
 }
 
 impl Body {
+    /// Writes the placed parts of the body at `pose` to `out` (one per part).
+    fn place_into(&self, pose: &Pose, out: &mut [Placed]) {
+        for (o, ((p, _), (s, (b, _)))) in out.iter_mut().zip(
+            self.parts
+                .iter()
+                .zip(self.part_spheres.iter().zip(&self.part_boxes)),
+        ) {
+            *o = Placed {
+                pose: *pose * *p,
+                centre: pose.transform_point(s.center),
+                box_pose: *pose * *b,
+            };
+        }
+    }
+
     /// Appends the placed parts of the body at `pose` to `out`.
     fn place(&self, pose: &Pose, out: &mut Vec<Placed>) {
         for ((p, _), (s, (b, _))) in self
@@ -426,6 +444,66 @@ impl Body {
                 box_pose: *pose * *b,
             });
         }
+    }
+}
+
+/// One configuration of a checker (see [`ExactChecker::with_placement`]):
+/// the bodies' poses and bounding-sphere centres, and their parts, placed
+/// on first use (a body whose pairs its bounding sphere settles is never
+/// placed).
+struct Placement<'a> {
+    checker: &'a ExactChecker,
+    poses: &'a [Pose],
+    centres: &'a [Vector],
+    /// Every body's parts, at `part_offsets`; valid where `done`.
+    placed: &'a mut [Placed],
+    done: &'a mut [bool],
+    axes: &'a mut [Vector],
+}
+
+impl Placement<'_> {
+    /// Places body `i`'s parts unless they are.
+    fn ensure(&mut self, i: usize) {
+        if !self.done[i] {
+            self.done[i] = true;
+            let o = &self.checker.part_offsets;
+            self.checker.geometry.bodies()[i]
+                .place_into(&self.poses[i], &mut self.placed[o[i]..o[i + 1]]);
+        }
+    }
+
+    /// Whether world pair `p` (robot body, scene object) touches.
+    fn world_pair(&mut self, p: usize) -> bool {
+        let c = self.checker;
+        let (i, k) = c.world_pairs[p];
+        let (b, o) = (&c.geometry.bodies()[i], &c.objects[k]);
+        if spheres_apart(b, self.centres[i], o, o.sphere.center) {
+            return false;
+        }
+        self.ensure(i);
+        let o_ = c.axis_offsets[p];
+        let (parts, axes) = (&*self.placed, &mut *self.axes);
+        let parts = &parts[c.part_offsets[i]..c.part_offsets[i + 1]];
+        let slots = axes.get_mut(o_..).unwrap_or_default();
+        shapes_touch(b, parts, o, &c.placed_objects[k], Some(slots))
+    }
+
+    /// Whether self pair `p` (two robot bodies) touches.
+    fn self_pair(&mut self, p: usize) -> bool {
+        let c = self.checker;
+        let (i, j) = c.self_pairs[p];
+        let bodies = c.geometry.bodies();
+        if spheres_apart(&bodies[i], self.centres[i], &bodies[j], self.centres[j]) {
+            return false;
+        }
+        self.ensure(i);
+        self.ensure(j);
+        let o_ = c.axis_offsets[c.world_pairs.len() + p];
+        let (placed, axes) = (&*self.placed, &mut *self.axes);
+        let off = &c.part_offsets;
+        let (pi, pj) = (&placed[off[i]..off[i + 1]], &placed[off[j]..off[j + 1]]);
+        let slots = axes.get_mut(o_..).unwrap_or_default();
+        shapes_touch(&bodies[i], pi, &bodies[j], pj, Some(slots))
     }
 }
 
@@ -681,13 +759,31 @@ pub enum PathFault {
     },
 }
 
+/// One configuration's bodies (see [`Placement`]), per thread.
+struct Buffers {
+    poses: Vec<Pose>,
+    centres: Vec<Vector>,
+    placed: Vec<Placed>,
+    done: Vec<bool>,
+}
+
+impl Buffers {
+    const fn new() -> Self {
+        Self {
+            poses: Vec::new(),
+            centres: Vec::new(),
+            placed: Vec::new(),
+            done: Vec::new(),
+        }
+    }
+}
+
 thread_local! {
     static SCRATCH: RefCell<(Vec<f64>, Vec<Transform>)> = const { RefCell::new((Vec::new(), Vec::new())) };
     /// [`ExactChecker::first_contact`]'s body poses and the world centres
     /// of the bodies' bounding spheres (each computed once per
     /// configuration, not once per pair).
-    static BODY_POSES: RefCell<(Vec<Pose>, Vec<Vector>, Vec<Placed>)> =
-        const { RefCell::new((Vec::new(), Vec::new(), Vec::new())) };
+    static BODY_POSES: RefCell<Buffers> = const { RefCell::new(Buffers::new()) };
     /// Separating axes that GJK found, per checker (by `axes_id`, the most
     /// recently used first, at most [`AXES_CHECKERS`]) and part pair: the
     /// next configuration of a motion is usually apart along the same axis,
@@ -727,6 +823,9 @@ pub struct ExactChecker {
     objects: Vec<Body>,
     /// Body index pairs (robot, robot) to check.
     self_pairs: Vec<(usize, usize)>,
+    /// Moving body pairs carried by the same group joint (checked once, at
+    /// construction; kept for the diagnostics).
+    rigid_pairs: Vec<(usize, usize)>,
     /// (robot body, object) pairs to check.
     world_pairs: Vec<(usize, usize)>,
     /// Whether each robot body moves with the group.
@@ -746,6 +845,14 @@ pub struct ExactChecker {
     part_offsets: Vec<usize>,
     /// The scene objects' parts, placed (they do not move).
     placed_objects: Vec<Vec<Placed>>,
+    /// Each robot link's body (`u32::MAX`: none).
+    link_body: Vec<u32>,
+    /// Index in `world_pairs` of each (body, object), `body * objects + object` (`u32::MAX`: not checked).
+    world_pair_at: Vec<u32>,
+    /// Index in `self_pairs` of each (body, body), both orders (`u32::MAX`: not checked).
+    self_pair_at: Vec<u32>,
+    /// See [`super::fast::pairs_key`].
+    pairs_key: u64,
 }
 
 /// The default joint-space resolution of [`StateValidator::is_motion_valid`] (rad, or m for prismatic joints).
@@ -781,19 +888,29 @@ impl ExactChecker {
         acm.allow_pairs(&scene.allowed_collisions);
         let geometry = RobotGeometry::new(robot)?;
         // Links moved by the group's joints (links are in topological order).
+        // The nearest group joint carrying each link, if any.
         let group_joints: Vec<usize> = chain.joints().iter().map(|j| j.robot_joint).collect();
-        let mut link_moves = vec![false; robot.links.len()];
+        let mut link_var: Vec<Option<usize>> = vec![None; robot.links.len()];
         for (li, link) in robot.links.iter().enumerate() {
             if let Some(ji) = link.parent_joint {
-                link_moves[li] = group_joints.contains(&ji) || link_moves[robot.joints[ji].parent];
+                link_var[li] = if group_joints.contains(&ji) {
+                    Some(ji)
+                } else {
+                    link_var[robot.joints[ji].parent]
+                };
             }
         }
         let bodies = geometry.bodies();
-        let moving: Vec<bool> = bodies.iter().map(|b| link_moves[b.link]).collect();
-        let mut self_pairs = Vec::new();
+        let moving: Vec<bool> = bodies.iter().map(|b| link_var[b.link].is_some()).collect();
+        let (mut self_pairs, mut rigid_pairs) = (Vec::new(), Vec::new());
         for i in 0..bodies.len() {
             for j in i + 1..bodies.len() {
-                if (moving[i] || moving[j]) && !acm.is_allowed(&bodies[i].name, &bodies[j].name) {
+                if !(moving[i] || moving[j]) || acm.is_allowed(&bodies[i].name, &bodies[j].name) {
+                    continue;
+                }
+                if link_var[bodies[i].link] == link_var[bodies[j].link] {
+                    rigid_pairs.push((i, j));
+                } else {
                     self_pairs.push((i, j));
                 }
             }
@@ -809,6 +926,7 @@ impl ExactChecker {
             geometry,
             objects,
             self_pairs,
+            rigid_pairs,
             world_pairs: Vec::new(),
             moving,
             static_contact: None,
@@ -819,6 +937,10 @@ impl ExactChecker {
             axis_count: 0,
             part_offsets: Vec::new(),
             placed_objects: Vec::new(),
+            link_body: Vec::new(),
+            world_pair_at: Vec::new(),
+            self_pair_at: Vec::new(),
+            pairs_key: super::fast::pairs_key(robot, chain, scene),
         };
         let mut static_pairs = Vec::new();
         for (i, b) in checker.geometry.bodies().iter().enumerate() {
@@ -865,7 +987,22 @@ impl ExactChecker {
                 placed
             })
             .collect();
-        // Fixed links against the scene: once, at any configuration.
+        let (nb, no) = (bodies.len(), checker.objects.len());
+        checker.link_body = vec![u32::MAX; robot.links.len()];
+        for (i, b) in bodies.iter().enumerate() {
+            checker.link_body[b.link] = i as u32;
+        }
+        checker.world_pair_at = vec![u32::MAX; nb * no];
+        for (p, &(i, k)) in checker.world_pairs.iter().enumerate() {
+            checker.world_pair_at[i * no + k] = p as u32;
+        }
+        checker.self_pair_at = vec![u32::MAX; nb * nb];
+        for (p, &(i, j)) in checker.self_pairs.iter().enumerate() {
+            checker.self_pair_at[i * nb + j] = p as u32;
+            checker.self_pair_at[j * nb + i] = p as u32;
+        }
+        // Fixed links against the scene, and links carried by the same
+        // joint: once, at any configuration.
         let q0 = chain.mid_configuration();
         let poses = checker.body_poses(&q0)?;
         for (i, k) in static_pairs {
@@ -878,6 +1015,20 @@ impl ExactChecker {
                 );
                 checker.static_contact = Some((b.name.clone(), o.name.clone()));
                 break;
+            }
+        }
+        if checker.static_contact.is_none() {
+            let bodies = checker.geometry.bodies();
+            for &(i, j) in &checker.rigid_pairs {
+                if parts_touch(&bodies[i], &poses[i], &bodies[j], &poses[j]) {
+                    tracing::warn!(
+                        first = %bodies[i].name,
+                        second = %bodies[j].name,
+                        "two robot links that move together touch: every configuration is in collision"
+                    );
+                    checker.static_contact = Some((bodies[i].name.clone(), bodies[j].name.clone()));
+                    break;
+                }
             }
         }
         Ok(checker)
@@ -962,69 +1113,165 @@ impl ExactChecker {
         if let Some(c) = &self.static_contact {
             return Some(c.clone());
         }
+        let bodies = self.geometry.bodies();
+        let found = self.with_placement(q, |pl| {
+            for p in 0..self.world_pairs.len() {
+                if pl.world_pair(p) {
+                    let (i, k) = self.world_pairs[p];
+                    return Some((bodies[i].name.clone(), self.objects[k].name.clone()));
+                }
+            }
+            for p in 0..self.self_pairs.len() {
+                if pl.self_pair(p) {
+                    let (i, j) = self.self_pairs[p];
+                    return Some((bodies[i].name.clone(), bodies[j].name.clone()));
+                }
+            }
+            None
+        });
+        found.unwrap_or_else(|e| Some((self.chain.name.clone(), e)))
+    }
+
+    /// Whether configuration `q` (joint limits not checked) is in contact,
+    /// testing only the pairs that `pairs` hands to its tester: `pairs`
+    /// gets a function that says whether a robot link (its index in the
+    /// robot) touches the other side of a pair (a scene object by its index
+    /// in the scene, or another robot link), and returns its answer.
+    /// Pairs this checker does not test (allowed ones, two fixed links) are
+    /// apart. `None` when `q` is malformed or a pair touches at every
+    /// configuration ([`ExactChecker::static_contact`]).
+    ///
+    /// [`crate::world::Confirmed`] hands it the pairs the sphere model
+    /// flags: those it does not flag are apart (the model is conservative
+    /// pair by pair), so the answer is that of [`first_contact`](Self::first_contact).
+    pub(crate) fn contact_among<R>(
+        &self,
+        q: &[f64],
+        pairs: impl FnOnce(&mut dyn FnMut(usize, Other) -> bool) -> R,
+    ) -> Option<R> {
+        if self.static_contact.is_some() {
+            return None;
+        }
+        let (nb, no) = (self.geometry.bodies().len(), self.objects.len());
         BODY_POSES.with(|buffers| {
             let mut buffers = buffers.borrow_mut();
-            let (poses, centres, placed) = &mut *buffers;
-            let bodies = self.geometry.bodies();
-            poses.resize(bodies.len(), Pose::IDENTITY);
-            if let Err(e) = self.body_poses_into(q, poses) {
-                return Some((self.chain.name.clone(), e.to_string()));
-            }
-            centres.clear();
-            centres.extend(
-                bodies
-                    .iter()
-                    .zip(poses.iter())
-                    .map(|(b, p)| p.transform_point(b.sphere.center)),
-            );
-            placed.clear();
-            for (b, p) in bodies.iter().zip(poses.iter()) {
-                b.place(p, placed);
-            }
-            let parts_of = |i: usize| &placed[self.part_offsets[i]..self.part_offsets[i + 1]];
-            AXES.with(|store| {
-                let mut store = store.borrow_mut();
-                let at = match store.iter().position(|(id, _)| *id == self.axes_id) {
-                    Some(at) => at,
-                    None => {
-                        if store.len() == AXES_CHECKERS {
-                            store.pop();
+            let b = &mut *buffers;
+            self.with_axes(|axes| {
+                // The poses on the first pair (none: nothing to compute).
+                let mut placed_ok: Option<bool> = None;
+                let answer = pairs(&mut |link, other| {
+                    let ok = *placed_ok.get_or_insert_with(|| self.place(q, b).is_ok());
+                    if !ok {
+                        return true;
+                    }
+                    let mut pl = Placement {
+                        checker: self,
+                        poses: &b.poses,
+                        centres: &b.centres,
+                        placed: &mut b.placed,
+                        done: &mut b.done,
+                        axes,
+                    };
+                    let Some(&i) = self.link_body.get(link).filter(|&&i| i != u32::MAX) else {
+                        return false;
+                    };
+                    let i = i as usize;
+                    match other {
+                        Other::Object(k) if k < no => {
+                            let p = self.world_pair_at[i * no + k];
+                            p != u32::MAX && pl.world_pair(p as usize)
                         }
-                        store.push((self.axes_id, vec![Vector::ZERO; self.axis_count]));
-                        store.len() - 1
+                        Other::Link(l) => {
+                            let Some(&j) = self.link_body.get(l).filter(|&&j| j != u32::MAX) else {
+                                return false;
+                            };
+                            let p = self.self_pair_at[i * nb + j as usize];
+                            p != u32::MAX && pl.self_pair(p as usize)
+                        }
+                        Other::Object(_) => false,
                     }
-                };
-                store[..=at].rotate_right(1);
-                let axes = &mut store[0].1;
-                axes.resize(self.axis_count, Vector::ZERO);
-                let world = self.world_pairs.len();
-                for (p, &(i, k)) in self.world_pairs.iter().enumerate() {
-                    let (b, o) = (&bodies[i], &self.objects[k]);
-                    let slots = axes.get_mut(self.axis_offsets[p]..).unwrap_or_default();
-                    if !spheres_apart(b, centres[i], o, o.sphere.center)
-                        && shapes_touch(b, parts_of(i), o, &self.placed_objects[k], Some(slots))
-                    {
-                        return Some((b.name.clone(), o.name.clone()));
-                    }
-                }
-                for (p, &(i, j)) in self.self_pairs.iter().enumerate() {
-                    let slots = axes
-                        .get_mut(self.axis_offsets[world + p]..)
-                        .unwrap_or_default();
-                    if !spheres_apart(&bodies[i], centres[i], &bodies[j], centres[j])
-                        && shapes_touch(
-                            &bodies[i],
-                            parts_of(i),
-                            &bodies[j],
-                            parts_of(j),
-                            Some(slots),
-                        )
-                    {
-                        return Some((bodies[i].name.clone(), bodies[j].name.clone()));
-                    }
-                }
-                None
+                });
+                (placed_ok != Some(false)).then_some(answer)
             })
+        })
+    }
+
+    /// The fingerprint of the robot, group and scene (see [`super::fast::pairs_key`]).
+    pub(crate) fn pairs_key(&self) -> u64 {
+        self.pairs_key
+    }
+
+    /// Places configuration `q`: every body's pose and the centre of its
+    /// bounding sphere (once per configuration, not once per pair); no part
+    /// placed yet. Err: `q` is malformed (the reason).
+    fn place(&self, q: &[f64], b: &mut Buffers) -> Result<(), String> {
+        let bodies = self.geometry.bodies();
+        b.poses.resize(bodies.len(), Pose::IDENTITY);
+        self.body_poses_into(q, &mut b.poses)
+            .map_err(|e| e.to_string())?;
+        b.centres.clear();
+        b.centres.extend(
+            bodies
+                .iter()
+                .zip(b.poses.iter())
+                .map(|(body, p)| p.transform_point(body.sphere.center)),
+        );
+        let parts = self.part_offsets.last().copied().unwrap_or(0);
+        let blank = Placed {
+            pose: Pose::IDENTITY,
+            centre: Vector::ZERO,
+            box_pose: Pose::IDENTITY,
+        };
+        b.placed.resize(parts, blank);
+        b.done.clear();
+        b.done.resize(bodies.len(), false);
+        Ok(())
+    }
+
+    /// Runs `f` with this checker's remembered separating axes (this
+    /// thread's; see [`AXES`]).
+    fn with_axes<R>(&self, f: impl FnOnce(&mut [Vector]) -> R) -> R {
+        AXES.with(|store| {
+            let mut store = store.borrow_mut();
+            let at = match store.iter().position(|(id, _)| *id == self.axes_id) {
+                Some(at) => at,
+                None => {
+                    if store.len() == AXES_CHECKERS {
+                        store.pop();
+                    }
+                    store.push((self.axes_id, vec![Vector::ZERO; self.axis_count]));
+                    store.len() - 1
+                }
+            };
+            store[..=at].rotate_right(1);
+            let axes = &mut store[0].1;
+            axes.resize(self.axis_count, Vector::ZERO);
+            f(axes)
+        })
+    }
+
+    /// Runs `f` on configuration `q` placed ([`ExactChecker::place`]), with
+    /// this checker's remembered separating axes. Err: `q` is malformed
+    /// (the reason).
+    fn with_placement<R>(
+        &self,
+        q: &[f64],
+        f: impl FnOnce(&mut Placement<'_>) -> R,
+    ) -> Result<R, String> {
+        BODY_POSES.with(|buffers| {
+            let mut buffers = buffers.borrow_mut();
+            let b = &mut *buffers;
+            self.place(q, b)?;
+            Ok(self.with_axes(|axes| {
+                f(&mut Placement {
+                    checker: self,
+                    poses: &b.poses,
+                    centres: &b.centres,
+                    placed: &mut b.placed,
+                    done: &mut b.done,
+                    axes,
+                })
+            }))
         })
     }
 
@@ -1040,7 +1287,7 @@ impl ExactChecker {
                 out.push((bodies[i].name.clone(), self.objects[k].name.clone()));
             }
         }
-        for &(i, j) in &self.self_pairs {
+        for &(i, j) in self.self_pairs.iter().chain(&self.rigid_pairs) {
             if parts_touch(&bodies[i], &poses[i], &bodies[j], &poses[j]) {
                 out.push((bodies[i].name.clone(), bodies[j].name.clone()));
             }
@@ -1067,7 +1314,7 @@ impl ExactChecker {
                 }
             }
         }
-        for &(i, j) in &self.self_pairs {
+        for &(i, j) in self.self_pairs.iter().chain(&self.rigid_pairs) {
             if let Some(d) = penetration(&bodies[i], &poses[i], &bodies[j], &poses[j]) {
                 out.push((bodies[i].name.clone(), bodies[j].name.clone(), d));
             }

@@ -382,6 +382,8 @@ struct SdfObs {
     sdf: std::sync::Arc<Sdf>,
     /// The group's links, joined by `+`.
     name: String,
+    /// The group's links (robot indices).
+    members: Vec<Other>,
 }
 
 /// Up to [`CLUSTER_SIZE`] spheres of a fixed mesh link, one obstacle.
@@ -395,9 +397,26 @@ struct SetObs {
     n: usize,
 }
 
+/// What a pair's other side is, for the exact checker: a scene object (its
+/// index in the scene) or a robot link (its index in the robot).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Other {
+    Object(usize),
+    Link(usize),
+}
+
+/// An obstacle's name and what it stands for.
+#[derive(Clone, Debug)]
+struct Source {
+    name: String,
+    other: Other,
+}
+
 #[derive(Clone, Debug)]
 struct MovingLink {
     name: String,
+    /// The link, as the other side of a pair (its index in the robot).
+    me: Other,
     var: usize,
     /// Bounding sphere in the variable frame (padded).
     bound: [f32; 4],
@@ -436,10 +455,15 @@ pub struct FastChecker {
     sphs: Vec<SphObs>,
     sets: Vec<SetObs>,
     sdfs: Vec<SdfObs>,
-    box_names: Vec<String>,
-    cyl_names: Vec<String>,
-    sph_names: Vec<String>,
-    set_names: Vec<String>,
+    /// What each obstacle of a kind stands for (its name, and the scene
+    /// object or fixed link the exact checker knows it as).
+    box_src: Vec<Source>,
+    cyl_src: Vec<Source>,
+    sph_src: Vec<Source>,
+    set_src: Vec<Source>,
+    /// A fingerprint of the robot, group and scene the checker was built
+    /// for (see [`FastChecker::pairs_key`]).
+    pairs_key: u64,
     fixed_collisions: Vec<Contact>,
     resolution: f64,
     kernel: Kernel,
@@ -791,6 +815,11 @@ impl FastChecker {
         for obj in &scene.objects {
             prims.push((scene_prim(obj)?, obj.name.clone(), None));
         }
+        // Scene objects are known to the exact checker by their index in the scene.
+        let source = |i: usize, name: &String, owner: &Option<usize>| Source {
+            name: name.clone(),
+            other: owner.map_or(Other::Object(i), Other::Link),
+        };
         let n_scene = prims.len();
         let mut fixed_collisions = Vec::new();
         for (li, link) in robot.links.iter().enumerate() {
@@ -835,11 +864,11 @@ impl FastChecker {
         let mut cyls = Vec::new();
         let mut sphs = Vec::new();
         let mut sets = Vec::new();
-        let (mut box_names, mut cyl_names, mut sph_names) = (Vec::new(), Vec::new(), Vec::new());
-        let mut set_names = Vec::new();
+        let (mut box_src, mut cyl_src, mut sph_src) = (Vec::new(), Vec::new(), Vec::new());
+        let mut set_src = Vec::new();
         // Per prim: (kind, index).
         let mut prim_index = Vec::with_capacity(prims.len());
-        for (p, name, _) in &prims {
+        for (pi, (p, name, owner)) in prims.iter().enumerate() {
             match p {
                 Prim::Box { pose, h } => {
                     prim_index.push((0u8, boxes.len() as u32));
@@ -850,7 +879,7 @@ impl FastChecker {
                         br: ((h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt() * (1.0 + 1e-6) + 1e-5)
                             as f32,
                     });
-                    box_names.push(name.clone());
+                    box_src.push(source(pi, name, owner));
                 }
                 Prim::Cyl { pose, r, hl } => {
                     prim_index.push((1, cyls.len() as u32));
@@ -861,7 +890,7 @@ impl FastChecker {
                         hl: *hl as f32,
                         br: ((r * r + hl * hl).sqrt() * (1.0 + 1e-6) + 1e-5) as f32,
                     });
-                    cyl_names.push(name.clone());
+                    cyl_src.push(source(pi, name, owner));
                 }
                 Prim::Sph { c, r } => {
                     prim_index.push((2, sphs.len() as u32));
@@ -869,7 +898,7 @@ impl FastChecker {
                         c: v3(c),
                         r: *r as f32,
                     });
-                    sph_names.push(name.clone());
+                    sph_src.push(source(pi, name, owner));
                 }
                 Prim::Set(set) => {
                     let (bc, br) = p.bounding_sphere();
@@ -889,7 +918,7 @@ impl FastChecker {
                         members,
                         n: set.len().min(CLUSTER_SIZE),
                     });
-                    set_names.push(name.clone());
+                    set_src.push(source(pi, name, owner));
                 }
             }
         }
@@ -923,7 +952,7 @@ impl FastChecker {
         let mut clusters = Vec::new();
         let mut supers = Vec::new();
         let mut sdfs: Vec<SdfObs> = Vec::new();
-        let mut sdf_index: std::collections::HashMap<(u64, Option<usize>), usize> =
+        let mut sdf_index: std::collections::HashMap<(u64, Option<usize>, Vec<usize>), usize> =
             std::collections::HashMap::new();
         let mut links: Vec<MovingLink> = Vec::with_capacity(order.len());
         // Rigid groups with mesh geometry: per link, its shapes in the group's frame
@@ -1060,18 +1089,21 @@ impl FastChecker {
                 let Some(field) = Sdf::union(key, &fields) else {
                     continue;
                 };
-                let index = *sdf_index.entry((key, group)).or_insert_with(|| {
-                    sdfs.push(SdfObs {
-                        frame: group,
-                        sdf: field,
-                        name: members
-                            .iter()
-                            .map(|&lj| robot.links[lj].name.as_str())
-                            .collect::<Vec<_>>()
-                            .join("+"),
+                let index = *sdf_index
+                    .entry((key, group, members.clone()))
+                    .or_insert_with(|| {
+                        sdfs.push(SdfObs {
+                            frame: group,
+                            sdf: field,
+                            name: members
+                                .iter()
+                                .map(|&lj| robot.links[lj].name.as_str())
+                                .collect::<Vec<_>>()
+                                .join("+"),
+                            members: members.iter().map(|&lj| Other::Link(lj)).collect(),
+                        });
+                        sdfs.len() - 1
                     });
-                    sdfs.len() - 1
-                });
                 lsdf.push(index as u32);
                 in_field.extend(members);
             }
@@ -1147,6 +1179,7 @@ impl FastChecker {
                 .collect();
             links.push(MovingLink {
                 name,
+                me: Other::Link(li),
                 var: k,
                 bound: [
                     b.center[0] as f32,
@@ -1187,10 +1220,11 @@ impl FastChecker {
             sphs,
             sets,
             sdfs,
-            box_names,
-            cyl_names,
-            sph_names,
-            set_names,
+            box_src,
+            cyl_src,
+            sph_src,
+            set_src,
+            pairs_key: pairs_key(robot, chain, scene),
             fixed_collisions,
             resolution: options.resolution_rad,
             kernel,
@@ -1358,6 +1392,59 @@ impl FastChecker {
         true
     }
 
+    /// The fingerprint of the robot, group and scene (see [`pairs_key`]).
+    pub(crate) fn pairs_key(&self) -> u64 {
+        self.pairs_key
+    }
+
+    /// Every (moving link, other) pair the sphere model flags at `q`, one at
+    /// a time: `visit(link, others)` gets the moving link (its index in the
+    /// robot) and what the flagged obstacle stands for (one scene object or
+    /// fixed link; the links of a rigid group's distance field; another
+    /// moving link), and returns true to stop (a contact confirmed). Returns
+    /// whether a visit stopped it; `None` when `q` is malformed or a fixed
+    /// link touches the scene (every configuration is then in collision).
+    ///
+    /// The sphere model is conservative pair by pair: a pair it does not
+    /// flag is free of the exact geometry too, so the exact checker need
+    /// only decide the pairs visited here ([`crate::world::Confirmed`]).
+    /// Pairs that cannot move relative to each other are never visited.
+    pub(crate) fn flagged_pairs(
+        &self,
+        q: &[f64],
+        visit: &mut dyn FnMut(usize, &[Other]) -> bool,
+    ) -> Option<bool> {
+        let mut lanes = [[0.0f64; 16]; MAX_DOF];
+        if q.len() != self.dof
+            || !fill_lane(&mut lanes, 0, Some(q))
+            || !self.fixed_collisions.is_empty()
+        {
+            return None;
+        }
+        let mut stopped = false;
+        let mut go = |scratch: &mut [f32]| {
+            let (chunks, _) = scratch.as_chunks_mut::<1>();
+            let mut hit = 0u32;
+            self.run::<1, true, 0>(&lanes, &mut hit, false, chunks, &mut |li, _, others| {
+                let Other::Link(link) = self.links[li].me else {
+                    return false;
+                };
+                stopped = visit(link, others);
+                stopped
+            });
+        };
+        SCRATCH.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut buf) => {
+                if buf.len() < self.scratch_len {
+                    buf.resize(self.scratch_len, 0.0);
+                }
+                go(&mut buf[..self.scratch_len]);
+            }
+            Err(_) => go(&mut vec![0.0; self.scratch_len]),
+        });
+        Some(stopped)
+    }
+
     /// Every (moving link, other) contact at `q`, for diagnostics and for
     /// building allowed-collision lists (scalar, allocates).
     pub fn collisions(&self, q: &[f64]) -> Result<Vec<Contact>, FastError> {
@@ -1376,16 +1463,21 @@ impl FastChecker {
                 other: "non-finite configuration".to_owned(),
             }]);
         }
-        let mut report = Vec::new();
+        let mut out = Vec::new();
         let mut scratch = vec![[0.0f32; 1]; self.scratch_len];
-        self.run::<1, true, 0>(&lanes, &mut hit, false, &mut scratch, &mut report);
-        let mut out: Vec<Contact> = report
-            .into_iter()
-            .map(|(li, other)| Contact {
-                link: self.links[li].name.clone(),
-                other,
-            })
-            .collect();
+        self.run::<1, true, 0>(
+            &lanes,
+            &mut hit,
+            false,
+            &mut scratch,
+            &mut |li, other, _| {
+                out.push(Contact {
+                    link: self.links[li].name.clone(),
+                    other: other.to_owned(),
+                });
+                false
+            },
+        );
         out.sort();
         out.dedup();
         out.extend(self.fixed_collisions.iter().cloned());
@@ -1454,7 +1546,7 @@ impl FastChecker {
         if chunks.len() < self.scratch_len {
             return u32::MAX;
         }
-        self.run::<L, false, W>(q, &mut h, any, chunks, &mut Vec::new());
+        self.run::<L, false, W>(q, &mut h, any, chunks, &mut |_, _, _| false);
         h | !full
     }
 
@@ -1482,7 +1574,7 @@ impl FastChecker {
         hit: &mut u32,
         any: bool,
         scratch: &mut [[f32; L]],
-        report: &mut Vec<(usize, String)>,
+        report: &mut dyn FnMut(usize, &str, &[Other]) -> bool,
     ) {
         let (frames, rest) = scratch.split_at_mut(12 * self.dof);
         let (world, rest) = rest.split_at_mut(3 * self.spheres.len());
@@ -1520,7 +1612,11 @@ impl FastChecker {
                 for &oi in &link.boxes {
                     let o = &self.boxes[oi as usize];
                     if self.obstacle::<L, REPORT, W, BoxObs>(li, o, &b, hit, &mut ws) {
-                        report.push((li, self.box_names[oi as usize].clone()));
+                        let src = &self.box_src[oi as usize];
+                        if report(li, &src.name, std::slice::from_ref(&src.other)) {
+                            *hit = full;
+                            return;
+                        }
                     } else if *hit == full || (any && *hit & !initial != 0) {
                         return;
                     }
@@ -1528,7 +1624,11 @@ impl FastChecker {
                 for &oi in &link.cyls {
                     let o = &self.cyls[oi as usize];
                     if self.obstacle::<L, REPORT, W, CylObs>(li, o, &b, hit, &mut ws) {
-                        report.push((li, self.cyl_names[oi as usize].clone()));
+                        let src = &self.cyl_src[oi as usize];
+                        if report(li, &src.name, std::slice::from_ref(&src.other)) {
+                            *hit = full;
+                            return;
+                        }
                     } else if *hit == full || (any && *hit & !initial != 0) {
                         return;
                     }
@@ -1536,7 +1636,11 @@ impl FastChecker {
                 for &oi in &link.sphs {
                     let o = &self.sphs[oi as usize];
                     if self.obstacle::<L, REPORT, W, SphObs>(li, o, &b, hit, &mut ws) {
-                        report.push((li, self.sph_names[oi as usize].clone()));
+                        let src = &self.sph_src[oi as usize];
+                        if report(li, &src.name, std::slice::from_ref(&src.other)) {
+                            *hit = full;
+                            return;
+                        }
                     } else if *hit == full || (any && *hit & !initial != 0) {
                         return;
                     }
@@ -1544,7 +1648,11 @@ impl FastChecker {
                 for &oi in &link.sets {
                     let o = &self.sets[oi as usize];
                     if self.obstacle::<L, REPORT, W, SetObs>(li, o, &b, hit, &mut ws) {
-                        report.push((li, self.set_names[oi as usize].clone()));
+                        let src = &self.set_src[oi as usize];
+                        if report(li, &src.name, std::slice::from_ref(&src.other)) {
+                            *hit = full;
+                            return;
+                        }
                     } else if *hit == full || (any && *hit & !initial != 0) {
                         return;
                     }
@@ -1558,7 +1666,9 @@ impl FastChecker {
                             .get(12 * g..12 * g + 12)
                             .and_then(|f| <[[f32; L]; 12]>::try_from(f).ok())
                     });
-                    let m = pack::<L, W>(&sdf_lanes::<L>(
+                    // The link's bound and its clusters against the coarse level
+                    // first (it stays in the cache), then the fine one.
+                    let m = pack::<L, W>(&sdf_lanes::<L, true>(
                         o,
                         frame.as_ref(),
                         &b[0],
@@ -1573,21 +1683,26 @@ impl FastChecker {
                     let before = *hit;
                     for ci in link.clusters.clone() {
                         let c = &self.clusters[ci];
-                        let mc = m & pack::<L, W>(&sdf_lanes::<L>(
-                            o,
-                            frame.as_ref(),
+                        let (cx, cy, cz) = (
                             &ws.cworld[3 * ci],
                             &ws.cworld[3 * ci + 1],
                             &ws.cworld[3 * ci + 2],
-                            c.bound[3],
-                        ));
+                        );
+                        let f = frame.as_ref();
+                        let mc =
+                            m & pack::<L, W>(&sdf_lanes::<L, true>(o, f, cx, cy, cz, c.bound[3]));
+                        if !needs::<REPORT>(mc, *hit) {
+                            continue;
+                        }
+                        let mc =
+                            mc & pack::<L, W>(&sdf_lanes::<L, false>(o, f, cx, cy, cz, c.bound[3]));
                         if !needs::<REPORT>(mc, *hit) {
                             continue;
                         }
                         self.ensure(li, &mut ws);
                         let mut acc = [f32::INFINITY; L];
                         for si in c.spheres.clone() {
-                            let t = sdf_lanes::<L>(
+                            let t = sdf_lanes::<L, false>(
                                 o,
                                 frame.as_ref(),
                                 &ws.world[3 * si],
@@ -1600,7 +1715,10 @@ impl FastChecker {
                         *hit |= mc & pack::<L, W>(&acc);
                     }
                     if REPORT && *hit & 1 != 0 && before & 1 == 0 {
-                        report.push((li, o.name.clone()));
+                        if report(li, &o.name, &o.members) {
+                            *hit = full;
+                            return;
+                        }
                         *hit &= !1;
                     } else if *hit == full || (any && *hit & !initial != 0) {
                         return;
@@ -1683,7 +1801,10 @@ impl FastChecker {
                         }
                     }
                     if REPORT && *hit & 1 != 0 && before & 1 == 0 {
-                        report.push((li, other.name.clone()));
+                        if report(li, &other.name, std::slice::from_ref(&other.me)) {
+                            *hit = full;
+                            return;
+                        }
                         *hit &= !1;
                     } else if *hit == full || (any && *hit & !initial != 0) {
                         return;
@@ -1970,10 +2091,36 @@ fn lane_mask<const L: usize>() -> u32 {
     if L >= 32 { u32::MAX } else { (1u32 << L) - 1 }
 }
 
-/// Whether mask `m` selects a lane not yet in collision (REPORT: lane 0 only).
+/// Whether mask `m` selects a lane not yet in collision (REPORT: lane 0
+/// only, whose bit is cleared again after each pair it touches).
 #[inline(always)]
 fn needs<const REPORT: bool>(m: u32, hit: u32) -> bool {
-    if REPORT { m & 1 != 0 } else { m & !hit != 0 }
+    if REPORT {
+        m & !hit & 1 != 0
+    } else {
+        m & !hit != 0
+    }
+}
+
+/// A fingerprint of what the pairs of a checker refer to: the robot's links
+/// with their collision geometry, the group's joints and the scene's objects
+/// (names and order). The fast and the exact checker of one world have the
+/// same one (see [`FastChecker::flagged_pairs`]).
+pub(crate) fn pairs_key(robot: &Robot, chain: &KinematicChain, scene: &Scene) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    robot.name.hash(&mut h);
+    for l in &robot.links {
+        (&l.name, l.collision.len()).hash(&mut h);
+    }
+    (&chain.name, &chain.base_link).hash(&mut h);
+    for j in chain.joints() {
+        (&j.name, j.robot_joint).hash(&mut h);
+    }
+    for o in &scene.objects {
+        o.name.hash(&mut h);
+    }
+    h.finish()
 }
 
 /// Packs per-lane margins into a bit mask: bit `l` set where `margin[l] <= 0`.
@@ -2262,7 +2409,7 @@ fn min_lanes<const L: usize>(acc: &mut [f32; L], t: &[f32; L]) {
 /// against a distance field in the frame `frame` (`[r00..r22, tx, ty, tz]`
 /// lanes; `None`: the base frame): the field's lower bound less `r`.
 #[inline(always)]
-fn sdf_lanes<const L: usize>(
+fn sdf_lanes<const L: usize, const COARSE: bool>(
     o: &SdfObs,
     frame: Option<&[[f32; L]; 12]>,
     x: &[f32; L],
@@ -2270,20 +2417,26 @@ fn sdf_lanes<const L: usize>(
     z: &[f32; L],
     r: f32,
 ) -> [f32; L] {
-    let mut m = [0.0f32; L];
-    for l in 0..L {
-        let p = match frame {
-            Some(f) => {
+    let mut m = match frame {
+        Some(f) => {
+            let (mut px, mut py, mut pz) = ([0.0f32; L], [0.0f32; L], [0.0f32; L]);
+            for l in 0..L {
                 let (dx, dy, dz) = (x[l] - f[9][l], y[l] - f[10][l], z[l] - f[11][l]);
-                [
-                    f[0][l] * dx + f[3][l] * dy + f[6][l] * dz,
-                    f[1][l] * dx + f[4][l] * dy + f[7][l] * dz,
-                    f[2][l] * dx + f[5][l] * dy + f[8][l] * dz,
-                ]
+                px[l] = f[0][l] * dx + f[3][l] * dy + f[6][l] * dz;
+                py[l] = f[1][l] * dx + f[4][l] * dy + f[7][l] * dz;
+                pz[l] = f[2][l] * dx + f[5][l] * dy + f[8][l] * dz;
             }
-            None => [x[l], y[l], z[l]],
-        };
-        m[l] = o.sdf.lower_bound(p) - r;
+            if COARSE {
+                o.sdf.coarse_bounds::<L>(&px, &py, &pz)
+            } else {
+                o.sdf.lower_bounds::<L>(&px, &py, &pz)
+            }
+        }
+        None if COARSE => o.sdf.coarse_bounds::<L>(x, y, z),
+        None => o.sdf.lower_bounds::<L>(x, y, z),
+    };
+    for v in &mut m {
+        *v -= r;
     }
     m
 }

@@ -67,8 +67,12 @@ const MARGIN_M: f64 = 0.05;
 const FAR_M: f64 = 0.08;
 /// Most grid points of one field.
 const MAX_POINTS: usize = 40_000_000;
-/// Points per block side.
+/// Points per block side (blocks are also the storage bricks).
 const BLOCK: usize = 4;
+/// Points per brick.
+const BRICK: usize = BLOCK * BLOCK * BLOCK;
+/// The step of the stored bounds (m): each is a whole number of 0.1 mm.
+const QUANTUM_M: f64 = 1e-4;
 
 /// One shape of a group: its pose in the group's frame, the shape, and
 /// whether it is a triangle surface (distance to its triangles) rather than a
@@ -86,7 +90,19 @@ pub(crate) struct Sdf {
     origin: [f32; 3],
     spacing: f32,
     n: [usize; 3],
-    d: Vec<f32>,
+    /// Bricks per axis (`n` rounded up to whole bricks).
+    bricks: [usize; 3],
+    /// The bounds in [`QUANTUM_M`] steps, rounded down, brick by brick
+    /// (4 x 4 x 4 points, 128 bytes: the points a cluster of spheres
+    /// looks up are mostly in one or two bricks, where a row-major grid of
+    /// `f32` spread them over a cache line each).
+    d: Vec<u16>,
+    /// The coarse level: the bound at every brick's first point (every
+    /// fourth grid point along each axis, 4 cm apart), row-major, one brick
+    /// each: 64 times smaller than `d`, so it stays in the cache. Tests of
+    /// large spheres (a link's bound, its clusters) look here first
+    /// ([`Sdf::coarse_bounds`]).
+    coarse: Vec<u16>,
     /// The geometry's bounding box.
     lo: [f32; 3],
     hi: [f32; 3],
@@ -179,14 +195,18 @@ impl Sdf {
         cached_or(key, || {
             let mut out = Sdf {
                 d: first.d.clone(),
+                coarse: first.coarse.clone(),
                 ..**first
             };
             for f in rest {
-                if f.n != out.n || f.origin != out.origin {
+                if f.n != out.n || f.origin != out.origin || f.d.len() != out.d.len() {
                     return None;
                 }
                 for (a, b) in out.d.iter_mut().zip(&f.d) {
-                    *a = a.min(*b);
+                    *a = (*a).min(*b);
+                }
+                for (a, b) in out.coarse.iter_mut().zip(&f.coarse) {
+                    *a = (*a).min(*b);
                 }
                 for k in 0..3 {
                     out.lo[k] = out.lo[k].min(f.lo[k]);
@@ -211,7 +231,7 @@ impl Sdf {
         let point = |i: [usize; 3]| [0, 1, 2].map(|k| origin[k] + i[k] as f64 * g);
         let blocks = n.map(|m| m.div_ceil(BLOCK));
         let half_diag = 0.5 * (BLOCK as f64 - 1.0) * g * 3f64.sqrt();
-        let values: Vec<Vec<f32>> = (0..blocks[0] * blocks[1] * blocks[2])
+        let values: Vec<Vec<u16>> = (0..blocks[0] * blocks[1] * blocks[2])
             .into_par_iter()
             .map(|b| {
                 let bi = [
@@ -223,7 +243,7 @@ impl Sdf {
                 let centre = [0, 1, 2].map(|k| origin[k] + (first[k] as f64 + 1.5) * g);
                 let dc = dist(centre);
                 let far = dc > half_diag + FAR_M;
-                let mut out = Vec::with_capacity(BLOCK * BLOCK * BLOCK);
+                let mut out = Vec::with_capacity(BRICK);
                 for i in 0..BLOCK {
                     for j in 0..BLOCK {
                         for l in 0..BLOCK {
@@ -234,64 +254,130 @@ impl Sdf {
                             } else {
                                 dist(v)
                             };
-                            // Rounded down to f32, less 1 um for the lookup's f32 arithmetic.
-                            out.push((d - 1e-6) as f32 - f32::EPSILON * d.abs() as f32);
+                            out.push(quantize(d));
                         }
                     }
                 }
                 out
             })
             .collect();
-        let mut d = vec![0.0f32; n[0] * n[1] * n[2]];
-        for (b, vals) in values.iter().enumerate() {
-            let bi = [
-                b / (blocks[1] * blocks[2]),
-                b / blocks[2] % blocks[1],
-                b % blocks[2],
-            ];
-            let mut it = vals.iter();
-            for i in 0..BLOCK {
-                for j in 0..BLOCK {
-                    for l in 0..BLOCK {
-                        let Some(&v) = it.next() else { continue };
-                        let idx = [bi[0] * BLOCK + i, bi[1] * BLOCK + j, bi[2] * BLOCK + l];
-                        if idx[0] < n[0] && idx[1] < n[1] && idx[2] < n[2] {
-                            d[(idx[0] * n[1] + idx[1]) * n[2] + idx[2]] = v;
-                        }
-                    }
-                }
-            }
-        }
+        // Blocks are bricks: block `b` of the parallel fill is brick `b`.
+        let coarse = values.iter().map(|b| b[0]).collect();
+        let d: Vec<u16> = values.into_iter().flatten().collect();
         Some(Sdf {
             origin: origin.map(|v| v as f32),
             spacing: g as f32,
             n,
+            bricks: blocks,
             d,
+            coarse,
             lo: lo.map(|v| v as f32),
             hi: hi.map(|v| v as f32),
         })
     }
 
     /// A lower bound on the distance from `p` (group frame) to the geometry.
-    #[inline(always)]
+    #[cfg(test)]
     pub(crate) fn lower_bound(&self, p: [f32; 3]) -> f32 {
-        let mut box2 = 0.0f32;
-        let mut idx = 0usize;
-        let mut e2 = 0.0f32;
-        for (k, &x) in p.iter().enumerate() {
-            let out = (self.lo[k] - x).max(x - self.hi[k]).max(0.0);
-            box2 += out * out;
-            let t = ((x - self.origin[k]) / self.spacing).round();
-            let i = t.clamp(0.0, (self.n[k] - 1) as f32) as usize;
-            let v = self.origin[k] + i as f32 * self.spacing;
-            e2 += (x - v) * (x - v);
-            idx = idx * self.n[k] + i;
-        }
-        let grid = self.d.get(idx).copied().unwrap_or(0.0) - e2.sqrt();
-        // The box bound in f32: shrink by a relative ulp-scale slack.
-        let boxed = box2.sqrt() * (1.0 - 1e-6) - 1e-6;
-        grid.max(boxed)
+        self.lower_bounds::<1>(&[p[0]], &[p[1]], &[p[2]])[0]
     }
+
+    /// [`Sdf::lower_bound`] of `L` points (group frame) at once: the
+    /// arithmetic of each lane is the same whatever `L` (in phases the
+    /// compiler vectorises: nearest grid point and box bound; the gather;
+    /// the bound).
+    #[inline(always)]
+    pub(crate) fn lower_bounds<const L: usize>(
+        &self,
+        x: &[f32; L],
+        y: &[f32; L],
+        z: &[f32; L],
+    ) -> [f32; L] {
+        self.bounds_at::<L, false>(x, y, z)
+    }
+
+    /// Weaker lower bounds than [`Sdf::lower_bounds`] from the coarse level
+    /// (the nearest of the points 4 cm apart): about 3.5 cm weaker at worst,
+    /// and their points stay in the cache.
+    #[inline(always)]
+    pub(crate) fn coarse_bounds<const L: usize>(
+        &self,
+        x: &[f32; L],
+        y: &[f32; L],
+        z: &[f32; L],
+    ) -> [f32; L] {
+        self.bounds_at::<L, true>(x, y, z)
+    }
+
+    #[inline(always)]
+    fn bounds_at<const L: usize, const COARSE: bool>(
+        &self,
+        x: &[f32; L],
+        y: &[f32; L],
+        z: &[f32; L],
+    ) -> [f32; L] {
+        let step = if COARSE {
+            self.spacing * BLOCK as f32
+        } else {
+            self.spacing
+        };
+        let inv = 1.0 / step;
+        let top = if COARSE {
+            self.bricks.map(|m| (m.max(1) - 1) as f32)
+        } else {
+            self.n.map(|m| (m.max(1) - 1) as f32)
+        };
+        let (b1, b2) = (self.bricks[1] as i32, self.bricks[2] as i32);
+        // Brick index, then the point within the brick (coarse: the brick's first).
+        let (mut brick, mut within) = ([0i32; L], [0i32; L]);
+        let mut e2 = [0.0f32; L];
+        let mut box2 = [0.0f32; L];
+        for (k, p) in [x, y, z].into_iter().enumerate() {
+            let (lo, hi, o) = (self.lo[k], self.hi[k], self.origin[k]);
+            for l in 0..L {
+                let v = p[l];
+                let out = (lo - v).max(v - hi).max(0.0);
+                box2[l] += out * out;
+                // The nearest grid point (any grid point gives a lower bound).
+                let t = ((v - o) * inv + 0.5).floor().clamp(0.0, top[k]);
+                let g = o + t * step;
+                e2[l] += (v - g) * (v - g);
+                let i = t as i32;
+                let (bi, wi) = if COARSE { (i, 0) } else { (i >> 2, i & 3) };
+                (brick[l], within[l]) = match k {
+                    0 => (bi, wi),
+                    1 => (brick[l] * b1 + bi, within[l] * 4 + wi),
+                    _ => (brick[l] * b2 + bi, within[l] * 4 + wi),
+                };
+            }
+        }
+        let q = QUANTUM_M as f32;
+        let mut d = [0.0f32; L];
+        for l in 0..L {
+            let v = if COARSE {
+                self.coarse.get(brick[l] as usize)
+            } else {
+                self.d.get(brick[l] as usize * BRICK + within[l] as usize)
+            };
+            d[l] = v.map_or(0.0, |&v| f32::from(v) * q);
+        }
+        let mut out = [0.0f32; L];
+        for l in 0..L {
+            let grid = d[l] - e2[l].sqrt();
+            // The box bound in f32: shrink by a relative ulp-scale slack.
+            let boxed = box2[l].sqrt() * (1.0 - 1e-6) - 1e-6;
+            out[l] = grid.max(boxed);
+        }
+        out
+    }
+}
+
+/// `d` (m) as a whole number of [`QUANTUM_M`] steps no more than `d`, less
+/// 1 um for the lookup's `f32` arithmetic (at most 6.5 m; 0 below 0).
+fn quantize(d: f64) -> u16 {
+    ((d - 1e-6) / QUANTUM_M)
+        .floor()
+        .clamp(0.0, f64::from(u16::MAX)) as u16
 }
 
 /// A cache key of a group's geometry: the shapes' poses (bits) and
@@ -338,7 +424,7 @@ mod tests {
         let union = Sdf::union(0x5eed, &parts).unwrap();
         assert_eq!((union.lo, union.hi), (sdf.lo, sdf.hi));
         let mut rng = ChaCha8Rng::seed_from_u64(4);
-        let mut worst = 0.0f64;
+        let (mut worst, mut worst_coarse) = (0.0f64, 0.0f64);
         for _ in 0..50_000 {
             let p = [0; 3].map(|_| rng.random_range(-0.6..0.6));
             let x = Vector::new(p[0], p[1], p[2]);
@@ -349,6 +435,15 @@ mod tests {
             for field in [&sdf, &*union] {
                 let b = f64::from(field.lower_bound(p.map(|v| v as f32)));
                 assert!(b <= d + 1e-6, "bound {b} above the distance {d} at {p:?}");
+                let [x, y, z] = p.map(|v| [v as f32]);
+                let c = f64::from(field.coarse_bounds::<1>(&x, &y, &z)[0]);
+                assert!(
+                    c <= d + 1e-6,
+                    "coarse bound {c} above the distance {d} at {p:?}"
+                );
+                if d < 0.05 {
+                    worst_coarse = worst_coarse.max(d - c);
+                }
                 if d < 0.05 {
                     worst = worst.max(d - b);
                 }
@@ -356,5 +451,9 @@ mod tests {
         }
         // Near the geometry the bound is within a grid diagonal of the distance.
         assert!(worst <= 3f64.sqrt() * SPACING_M + 1e-4, "{worst}");
+        assert!(
+            worst_coarse > worst && worst_coarse <= 4.0 * 3f64.sqrt() * SPACING_M + 1e-4,
+            "{worst_coarse}"
+        );
     }
 }
