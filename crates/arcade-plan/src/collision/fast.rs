@@ -420,7 +420,6 @@ struct MovingLink {
     var: usize,
     /// Bounding sphere in the variable frame (padded).
     bound: [f32; 4],
-    spheres: std::ops::Range<usize>,
     clusters: std::ops::Range<usize>,
     /// Super-clusters (ranges of clusters) of the link.
     supers: std::ops::Range<usize>,
@@ -1016,7 +1015,6 @@ impl FastChecker {
             // Clusters: compact groups of up to CLUSTER_SIZE spheres (recursive median
             // splits along the longest extent).
             let groups = compact_groups(&mut local, CLUSTER_SIZE);
-            let start = spheres.len();
             let cstart = clusters.len();
             for group in groups.iter().map(|g| &local[g.clone()]) {
                 let Some(cb) = bounding_sphere(group) else {
@@ -1188,7 +1186,6 @@ impl FastChecker {
                     // Twice the padding: the bound also absorbs the rounding of the sphere centres.
                     (b.radius + 2.0 * pad + 1e-5) as f32,
                 ],
-                spheres: start..spheres.len(),
                 clusters: cstart..clusters.len(),
                 supers: sstart..supers.len(),
                 boxes: lb,
@@ -1584,8 +1581,10 @@ impl FastChecker {
             frames,
             world,
             cworld,
-            done: 0,
+            sdone: [0; CACHED_CLUSTERS / 64],
+            udone: [0; CACHED_CLUSTERS / 64 / SUPER_SIZE],
             cdone: 0,
+            gdone: 0,
         };
         let full = lane_mask::<L>();
         let initial = *hit;
@@ -1679,40 +1678,57 @@ impl FastChecker {
                     if !needs::<REPORT>(m, *hit) {
                         continue;
                     }
-                    self.ensure_clusters(li, &mut ws);
+                    self.ensure_supers(li, &mut ws);
                     let before = *hit;
-                    for ci in link.clusters.clone() {
-                        let c = &self.clusters[ci];
-                        let (cx, cy, cz) = (
-                            &ws.cworld[3 * ci],
-                            &ws.cworld[3 * ci + 1],
-                            &ws.cworld[3 * ci + 2],
-                        );
-                        let f = frame.as_ref();
-                        let mc =
-                            m & pack::<L, W>(&sdf_lanes::<L, true>(o, f, cx, cy, cz, c.bound[3]));
-                        if !needs::<REPORT>(mc, *hit) {
+                    let f = frame.as_ref();
+                    let one = link.supers.len() == 1;
+                    let nc = self.clusters.len();
+                    for sj in link.supers.clone() {
+                        let ms = if one {
+                            m
+                        } else {
+                            let w = &ws.cworld[3 * (nc + sj)..3 * (nc + sj) + 3];
+                            let r = self.supers[sj].bound[3];
+                            m & pack::<L, W>(&sdf_lanes::<L, true>(o, f, &w[0], &w[1], &w[2], r))
+                        };
+                        if !needs::<REPORT>(ms, *hit) {
                             continue;
                         }
-                        let mc =
-                            mc & pack::<L, W>(&sdf_lanes::<L, false>(o, f, cx, cy, cz, c.bound[3]));
-                        if !needs::<REPORT>(mc, *hit) {
-                            continue;
-                        }
-                        self.ensure(li, &mut ws);
-                        let mut acc = [f32::INFINITY; L];
-                        for si in c.spheres.clone() {
-                            let t = sdf_lanes::<L, false>(
-                                o,
-                                frame.as_ref(),
-                                &ws.world[3 * si],
-                                &ws.world[3 * si + 1],
-                                &ws.world[3 * si + 2],
-                                self.spheres[si][3],
+                        self.ensure_super(li, sj, &mut ws);
+                        for ci in self.supers[sj].spheres.clone() {
+                            let c = &self.clusters[ci];
+                            let (cx, cy, cz) = (
+                                &ws.cworld[3 * ci],
+                                &ws.cworld[3 * ci + 1],
+                                &ws.cworld[3 * ci + 2],
                             );
-                            min_lanes(&mut acc, &t);
+                            let mc = ms
+                                & pack::<L, W>(&sdf_lanes::<L, true>(o, f, cx, cy, cz, c.bound[3]));
+                            if !needs::<REPORT>(mc, *hit) {
+                                continue;
+                            }
+                            let mc = mc
+                                & pack::<L, W>(&sdf_lanes::<L, false>(
+                                    o, f, cx, cy, cz, c.bound[3],
+                                ));
+                            if !needs::<REPORT>(mc, *hit) {
+                                continue;
+                            }
+                            self.ensure_cluster(li, ci, &mut ws);
+                            let mut acc = [f32::INFINITY; L];
+                            for si in c.spheres.clone() {
+                                let t = sdf_lanes::<L, false>(
+                                    o,
+                                    f,
+                                    &ws.world[3 * si],
+                                    &ws.world[3 * si + 1],
+                                    &ws.world[3 * si + 2],
+                                    self.spheres[si][3],
+                                );
+                                min_lanes(&mut acc, &t);
+                            }
+                            *hit |= mc & pack::<L, W>(&acc);
                         }
-                        *hit |= mc & pack::<L, W>(&acc);
                     }
                     if REPORT && *hit & 1 != 0 && before & 1 == 0 {
                         if report(li, &o.name, &o.members) {
@@ -1775,8 +1791,8 @@ impl FastChecker {
                                 if !needs::<REPORT>(mcc, *hit) {
                                     continue;
                                 }
-                                self.ensure(li, &mut ws);
-                                self.ensure(pi, &mut ws);
+                                self.ensure_cluster(li, ci, &mut ws);
+                                self.ensure_cluster(pi, cj, &mut ws);
                                 let mut acc = [f32::INFINITY; L];
                                 for si in self.clusters[ci].spheres.clone() {
                                     let r = self.spheres[si][3];
@@ -1837,33 +1853,48 @@ impl FastChecker {
         if !needs::<REPORT>(m, *hit) {
             return false;
         }
-        self.ensure_clusters(li, ws);
+        self.ensure_supers(li, ws);
         let before = *hit;
-        for ci in link.clusters.clone() {
-            let c = &self.clusters[ci];
-            let mc = m & o.test::<L, W>(
-                &ws.cworld[3 * ci],
-                &ws.cworld[3 * ci + 1],
-                &ws.cworld[3 * ci + 2],
-                c.bound[3],
-            );
-            if !needs::<REPORT>(mc, *hit) {
+        let one = link.supers.len() == 1;
+        let nc = self.clusters.len();
+        for sj in link.supers.clone() {
+            let ms = if one {
+                m
+            } else {
+                let w = &ws.cworld[3 * (nc + sj)..3 * (nc + sj) + 3];
+                m & o.test::<L, W>(&w[0], &w[1], &w[2], self.supers[sj].bound[3])
+            };
+            if !needs::<REPORT>(ms, *hit) {
                 continue;
             }
-            self.ensure(li, ws);
-            // Accumulate per lane; pack into bits once per cluster.
-            let mut acc = [f32::INFINITY; L];
-            for si in c.spheres.clone() {
-                let r = self.spheres[si][3];
-                let t = o.lanes::<L>(
-                    &ws.world[3 * si],
-                    &ws.world[3 * si + 1],
-                    &ws.world[3 * si + 2],
-                    r,
-                );
-                min_lanes(&mut acc, &t);
+            self.ensure_super(li, sj, ws);
+            for ci in self.supers[sj].spheres.clone() {
+                let c = &self.clusters[ci];
+                let mc = ms
+                    & o.test::<L, W>(
+                        &ws.cworld[3 * ci],
+                        &ws.cworld[3 * ci + 1],
+                        &ws.cworld[3 * ci + 2],
+                        c.bound[3],
+                    );
+                if !needs::<REPORT>(mc, *hit) {
+                    continue;
+                }
+                self.ensure_cluster(li, ci, ws);
+                // Accumulate per lane; pack into bits once per cluster.
+                let mut acc = [f32::INFINITY; L];
+                for si in c.spheres.clone() {
+                    let r = self.spheres[si][3];
+                    let t = o.lanes::<L>(
+                        &ws.world[3 * si],
+                        &ws.world[3 * si + 1],
+                        &ws.world[3 * si + 2],
+                        r,
+                    );
+                    min_lanes(&mut acc, &t);
+                }
+                *hit |= mc & pack::<L, W>(&acc);
             }
-            *hit |= mc & pack::<L, W>(&acc);
         }
         if REPORT && *hit & 1 != 0 && before & 1 == 0 {
             *hit &= !1;
@@ -1872,22 +1903,73 @@ impl FastChecker {
         false
     }
 
-    /// Computes the world positions of link `li`'s spheres once per call.
+    /// Computes the world positions of the spheres of cluster `ci` (of link
+    /// `li`) once per call (clusters beyond the first [`CACHED_CLUSTERS`]:
+    /// each time). Only the clusters that reach something need them: on
+    /// Fetch's meshes a link has hundreds of spheres, and placing them all
+    /// when one cluster reaches the torso cost more than every test.
     #[inline(always)]
-    fn ensure<const L: usize>(&self, li: usize, ws: &mut World<'_, L>) {
-        if ws.done & (1u64 << li) != 0 {
+    fn ensure_cluster<const L: usize>(&self, li: usize, ci: usize, ws: &mut World<'_, L>) {
+        if let Some(word) = ws.sdone.get_mut(ci / 64) {
+            let bit = 1u64 << (ci % 64);
+            if *word & bit != 0 {
+                return;
+            }
+            *word |= bit;
+        }
+        let k = self.links[li].var;
+        let Some(f) = ws.frames.get(12 * k..12 * k + 12) else {
+            return;
+        };
+        for si in self.clusters[ci].spheres.clone() {
+            let s = self.spheres[si];
+            let p = xform_slice::<L>(f, s[0], s[1], s[2]);
+            ws.world[3 * si..3 * si + 3].copy_from_slice(&p);
+        }
+    }
+
+    /// Computes the world centres of link `li`'s super-clusters once per call.
+    #[inline(always)]
+    fn ensure_supers<const L: usize>(&self, li: usize, ws: &mut World<'_, L>) {
+        if ws.gdone & (1u64 << li) != 0 {
             return;
         }
-        ws.done |= 1u64 << li;
+        ws.gdone |= 1u64 << li;
         let link = &self.links[li];
         let k = link.var;
         let Some(f) = ws.frames.get(12 * k..12 * k + 12) else {
             return;
         };
-        for si in link.spheres.clone() {
-            let s = self.spheres[si];
-            let p = xform_slice::<L>(f, s[0], s[1], s[2]);
-            ws.world[3 * si..3 * si + 3].copy_from_slice(&p);
+        let n = self.clusters.len();
+        for si in link.supers.clone() {
+            let c = self.supers[si].bound;
+            let p = xform_slice::<L>(f, c[0], c[1], c[2]);
+            ws.cworld[3 * (n + si)..3 * (n + si) + 3].copy_from_slice(&p);
+        }
+    }
+
+    /// Computes the world centres of the clusters of super-cluster `sj` (of
+    /// link `li`) once per call (unless all the link's are).
+    #[inline(always)]
+    fn ensure_super<const L: usize>(&self, li: usize, sj: usize, ws: &mut World<'_, L>) {
+        if ws.cdone & (1u64 << li) != 0 {
+            return;
+        }
+        if let Some(word) = ws.udone.get_mut(sj / 64) {
+            let bit = 1u64 << (sj % 64);
+            if *word & bit != 0 {
+                return;
+            }
+            *word |= bit;
+        }
+        let k = self.links[li].var;
+        let Some(f) = ws.frames.get(12 * k..12 * k + 12) else {
+            return;
+        };
+        for ci in self.supers[sj].spheres.clone() {
+            let c = self.clusters[ci].bound;
+            let p = xform_slice::<L>(f, c[0], c[1], c[2]);
+            ws.cworld[3 * ci..3 * ci + 3].copy_from_slice(&p);
         }
     }
 
@@ -1898,6 +1980,7 @@ impl FastChecker {
             return;
         }
         ws.cdone |= 1u64 << li;
+        ws.gdone |= 1u64 << li;
         let link = &self.links[li];
         let k = link.var;
         let Some(f) = ws.frames.get(12 * k..12 * k + 12) else {
@@ -1918,14 +2001,24 @@ impl FastChecker {
 }
 
 /// Per-call world positions: variable frames, spheres and cluster centres
-/// (computed on demand, flagged per link).
+/// (computed on demand; cluster centres flagged per link, spheres per
+/// cluster).
 struct World<'a, const L: usize> {
     frames: &'a mut [[f32; L]],
     world: &'a mut [[f32; L]],
     cworld: &'a mut [[f32; L]],
-    done: u64,
+    /// Clusters whose spheres are placed (bit per cluster).
+    sdone: [u64; CACHED_CLUSTERS / 64],
+    /// Super-clusters whose clusters are placed (bit per super-cluster).
+    udone: [u64; CACHED_CLUSTERS / 64 / SUPER_SIZE],
+    /// Links whose clusters (and super-clusters) are placed.
     cdone: u64,
+    /// Links whose super-clusters are placed.
+    gdone: u64,
 }
+
+/// Clusters whose placed spheres one call keeps.
+const CACHED_CLUSTERS: usize = 4096;
 
 /// A group of up to [`CLUSTER_SIZE`] neighbouring spheres of a link, with its bound.
 #[derive(Clone, Debug)]

@@ -88,10 +88,14 @@ pub(crate) struct GroupShape {
 #[derive(Debug)]
 pub(crate) struct Sdf {
     origin: [f32; 3],
-    spacing: f32,
     n: [usize; 3],
     /// Bricks per axis (`n` rounded up to whole bricks).
     bricks: [usize; 3],
+    /// Per level (fine, coarse): the point spacing, its inverse, and the
+    /// largest index per axis plus a half (where truncation stays in the grid).
+    step: [f32; 2],
+    inv: [f32; 2],
+    top: [[f32; 3]; 2],
     /// The bounds in [`QUANTUM_M`] steps, rounded down, brick by brick
     /// (4 x 4 x 4 points, 128 bytes: the points a cluster of spheres
     /// looks up are mostly in one or two bricks, where a row-major grid of
@@ -264,11 +268,14 @@ impl Sdf {
         // Blocks are bricks: block `b` of the parallel fill is brick `b`.
         let coarse = values.iter().map(|b| b[0]).collect();
         let d: Vec<u16> = values.into_iter().flatten().collect();
+        let step = [g as f32, (g * BLOCK as f64) as f32];
         Some(Sdf {
             origin: origin.map(|v| v as f32),
-            spacing: g as f32,
             n,
             bricks: blocks,
+            step,
+            inv: step.map(|s| 1.0 / s),
+            top: [n, blocks].map(|m| m.map(|m| (m.max(1) - 1) as f32 + 0.5)),
             d,
             coarse,
             lo: lo.map(|v| v as f32),
@@ -316,17 +323,8 @@ impl Sdf {
         y: &[f32; L],
         z: &[f32; L],
     ) -> [f32; L] {
-        let step = if COARSE {
-            self.spacing * BLOCK as f32
-        } else {
-            self.spacing
-        };
-        let inv = 1.0 / step;
-        let top = if COARSE {
-            self.bricks.map(|m| (m.max(1) - 1) as f32)
-        } else {
-            self.n.map(|m| (m.max(1) - 1) as f32)
-        };
+        let level = usize::from(COARSE);
+        let (step, inv, top) = (self.step[level], self.inv[level], self.top[level]);
         let (b1, b2) = (self.bricks[1] as i32, self.bricks[2] as i32);
         // Brick index, then the point within the brick (coarse: the brick's first).
         let (mut brick, mut within) = ([0i32; L], [0i32; L]);
@@ -338,11 +336,11 @@ impl Sdf {
                 let v = p[l];
                 let out = (lo - v).max(v - hi).max(0.0);
                 box2[l] += out * out;
-                // The nearest grid point (any grid point gives a lower bound).
-                let t = ((v - o) * inv + 0.5).floor().clamp(0.0, top[k]);
-                let g = o + t * step;
+                // The nearest grid point (any grid point gives a lower bound),
+                // within the grid: truncating a non-negative value floors it.
+                let i = ((v - o) * inv + 0.5).clamp(0.0, top[k]) as i32;
+                let g = o + i as f32 * step;
                 e2[l] += (v - g) * (v - g);
-                let i = t as i32;
                 let (bi, wi) = if COARSE { (i, 0) } else { (i >> 2, i & 3) };
                 (brick[l], within[l]) = match k {
                     0 => (bi, wi),
