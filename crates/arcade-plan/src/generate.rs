@@ -21,7 +21,7 @@
 //!    own start configuration: every candidate starts where the task starts.
 //! 3. **Planning** between consecutive configurations with RRT-Connect on the
 //!    planning validator (in the pipeline [`crate::world::Confirmed`]: the fast
-//!    sphere checker, with the exact checker deciding the points it flags,
+//!    sphere checker, with the exact checker deciding the pairs it flags,
 //!    every motion at 0.01 rad), then shortcutting within the segment
 //!    (waypoints stay vertices of the path, so the candidate passes every
 //!    waypoint exactly).

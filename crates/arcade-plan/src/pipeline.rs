@@ -276,7 +276,7 @@ pub fn accepted_from_file(path: &Path, ctx: &DemoContext) -> Result<Vec<Demonstr
 }
 
 /// The accepted set chosen by the rule-based reviewer
-/// ([`Reviewer`](crate::review::Reviewer): task, natural motion, clearance
+/// ([`Reviewer`]: task, natural motion, clearance
 /// in `scene`, closeness to the demo) among candidates `0..count`, with
 /// `rule` as its key-pose rule and the other thresholds at their defaults:
 /// (accepted, one line per rejection or failure).

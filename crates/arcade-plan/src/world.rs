@@ -246,7 +246,9 @@ impl World {
 const EXACT_RAKE: usize = 16;
 
 /// The planning validator: the fast sphere checker, with the exact checker
-/// deciding every configuration the spheres flag; or, where that is slower
+/// deciding every configuration the spheres flag (testing only the pairs of
+/// link and obstacle, or of two links, that the spheres flag there: a pair
+/// whose spheres are apart is apart for the exact geometry too); or, where that is slower
 /// ([`World::planning_validator`] times both), the exact checker alone on
 /// the same points ([`Confirmed::spheres_first`] false), with the same
 /// answers. The rest of this description is of the spheres-first way.
@@ -258,15 +260,18 @@ const EXACT_RAKE: usize = 16;
 ///
 /// - **Configurations** ([`StateValidator::is_valid`]): inside the joint
 ///   limits, and free for the fast checker or, failing that, for the exact
-///   one.
+///   one on the pairs the fast checker flags. A contact the exact checker
+///   finds at every configuration ([`ExactChecker::static_contact`]: a fixed
+///   link in the scene, two links that move together) makes every
+///   configuration and motion invalid.
 /// - **Motions** ([`StateValidator::is_motion_valid`]): the segment's
-///   [`EdgePoints`](crate::collision::EdgePoints) at **one** stated resolution,
+///   [`EdgePoints`] at **one** stated resolution,
 ///   [`resolution_rad`](Self::resolution_rad) (by default the exact checker's
 ///   motion resolution, [`DEFAULT_MOTION_RESOLUTION_RAD`](crate::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD) = 0.01 rad), both
 ///   ends included: with [`Confirmed::with_far_end_first`] the far end
-///   (`b`) by the exact checker first, then every point by the fast checker (raked, SIMD lanes; see
+///   (`b`) first, then every point by the fast checker (raked, SIMD lanes; see
 ///   [`FastChecker::is_motion_valid_confirmed`]), and only the points it
-///   flags are checked exactly. The fast checker's own, coarser edge
+///   flags are checked exactly, on the pairs it flags. The fast checker's own, coarser edge
 ///   resolution (0.05 rad) is not used here.
 ///
 /// Because the sphere model is conservative (a point it passes is free of
@@ -354,14 +359,15 @@ impl<'a> Confirmed<'a> {
         })
     }
 
-    /// The same validator testing the far end of each motion with the exact
-    /// checker before the spheres see any point (when the spheres are asked
-    /// first; the exact checker alone always starts there). Meant for the
+    /// The same validator testing the far end of each motion (the spheres,
+    /// then the exact checker on the pairs they flag) before any other point
+    /// (when the spheres are asked first; the exact checker alone always
+    /// starts there). Meant for the
     /// trees of RRT-Connect ([`Planner::plan_lazy`](crate::planner::Planner::plan_lazy)'s
     /// coarse validator): an extension towards a sample is most often blocked
-    /// at its far end, where the spheres would flag it anyway and the exact
-    /// checker decide it too (on 60 official-mesh MotionBenchMaker problems
-    /// three in four motions were blocked; see BENCHMARKS.md). Motions that
+    /// at its far end (on 60 official-mesh MotionBenchMaker problems
+    /// three in four motions were blocked; see BENCHMARKS.md), where a
+    /// raked check of all points in lanes finds it only after a round. Motions that
     /// are mostly free (a path's edges, shortcuts, the blends of time
     /// parameterisation) are faster without it. The answers are the same
     /// either way.
@@ -430,9 +436,9 @@ impl<'a> Confirmed<'a> {
     }
 
     /// A motion (ends within limits) with the spheres first: with
-    /// `far_end_first` the far end by the exact checker first (see
+    /// `far_end_first` the far end first (see
     /// [`Confirmed::with_far_end_first`]), then the fast checker on every
-    /// point, the exact one deciding those it flags.
+    /// point, the exact one deciding the pairs it flags.
     fn motion_spheres_first(&self, a: &[f64], b: &[f64]) -> bool {
         if self.far_end_first && !self.exact_flagged(b) {
             return false;

@@ -26,10 +26,12 @@
 //!   `sin`/`cos`, allocating nothing, and fused with the tests: the links of
 //!   variable `k` are tested as soon as its frame is known, and a sphere's
 //!   world position is computed only when its link's bounding sphere touches
-//!   something.
+//!   something (and then per super-cluster and cluster, when one reaches
+//!   something: a link of Fetch's official meshes has hundreds of spheres).
 //! - **Tests**: closed-form sphere-vs-oriented-box, sphere-vs-oriented capped
 //!   cylinder and sphere-vs-sphere. A hierarchy per link: its bounding sphere
 //!   against the obstacle's bounding sphere, then against the obstacle, then
+//!   super-clusters (runs of 8 clusters), then
 //!   clusters of up to 8 neighbouring spheres (compact groups from recursive
 //!   median splits along the longest extent), then the spheres. Obstacles a link can never reach (beyond the
 //!   sum of the chain offsets from the first variable's origin) are dropped
@@ -46,16 +48,23 @@
 //!   Fixed links against the scene are checked once, at construction
 //!   ([`FastChecker::fixed_collisions`]); a collision there makes every
 //!   configuration invalid.
-//! - **Rigid groups with meshes as distance fields** ([`super::sdf`]): the
+//! - **Rigid groups with meshes as distance fields** (`collision::sdf`): the
 //!   fixed links, and the links of each variable (Fetch's torso with its
 //!   held head), face a link of a later variable as one grid of lower
 //!   bounds on the distance to their exact geometry (the shapes the exact
 //!   checker tests, in the group's frame), when the group has a mesh:
-//!   the moving link's bound, clusters and spheres are each one lookup, and
-//!   the group's side has no sphere overshoot at all. The group holds the
+//!   the moving link's bound, super-clusters and clusters are each one lookup
+//!   in the field's coarse level (cache-resident), clusters then one in the
+//!   fine level, and spheres one each; the group's side has no sphere
+//!   overshoot at all. The group holds the
 //!   links not allowed to touch the moving link (one field per distinct
 //!   set, cached per process). Groups of primitives only keep the exact
 //!   primitives (fixed links) or sphere pairs (moving ones).
+//! - **Pairs for the exact checker**: `FastChecker::flagged_pairs` lists
+//!   the pairs (moving link and scene object, fixed link, a group's links, or
+//!   another moving link) that the spheres flag at a configuration; the
+//!   sphere model is conservative pair by pair, so the planning validator
+//!   ([`crate::world::Confirmed`]) has the exact checker test only those.
 //! - **Self-collision**: every pair of links that can move relative to each
 //!   other and is not in the allowed-collision list (the caller's list, e.g.
 //!   [`super::AllowedCollisionMatrix`], plus the scene's

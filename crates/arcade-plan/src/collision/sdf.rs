@@ -28,6 +28,20 @@
 //! sphere of radius `r` at `p` is flagged when the bound is at most `r`, so
 //! a sphere that touches the geometry is always flagged.
 //!
+//! Storage: each bound is kept as a whole number of 0.1 mm (u16, rounded
+//! down, so still a lower bound; 6.5 m at most), in bricks of 4 x 4 x 4
+//! points (128 bytes): the points one cluster of spheres looks up mostly
+//! share a brick, where a row-major `f32` grid spread them over a cache line
+//! each. A coarse level keeps every fourth point along each axis (one per
+//! brick, 4 cm apart, 64 times smaller, so it stays in the cache), with the
+//! same kind of bound (`d(v) - |p - v|` for the nearest coarse point):
+//! weaker by up to about 3.5 cm, enough to dismiss the large spheres of a
+//! link's bound and its clusters before the fine level is read
+//! ([`Sdf::coarse_bounds`]). Lookups find the nearest point by truncation
+//! of a clamped non-negative value (`floor` is a library call on the
+//! baseline x86-64 target): 1.3-1.5x the fast checker's rate on Fetch's
+//! official meshes.
+//!
 //! Building: grid points are filled in blocks of 4 x 4 x 4; parry is asked
 //! at a block's centre `c`, and where that distance exceeds the block's
 //! half diagonal by [`FAR_M`] the block's points get the bound

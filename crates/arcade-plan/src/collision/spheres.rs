@@ -22,7 +22,7 @@
 //!   the whole cylinder); the ring sector counts are the smallest that meet it.
 //! - **Sphere**: itself (overshoot 0).
 //! - **Capsule**: its cylinder as above plus the two end spheres.
-//! - **Mesh**: the tight cover of [`super::inner_cover`] (a greedy set cover
+//! - **Mesh**: the tight cover of `collision::inner_cover` (a greedy set cover
 //!   of octree cells by spheres centred inside the shape, each reaching at
 //!   most `max_overshoot_m` out of it; the bound is measured from the shape
 //!   itself): of the convex hull of its vertices, or, for a closed mesh that
@@ -119,7 +119,7 @@ pub struct SphereOptions {
     /// cylinder, capsule) may reach outside it (an upper bound; see the
     /// module docs).
     pub max_overshoot_m: f64,
-    /// The same bound for meshes, whose tight covers ([`super::inner_cover`])
+    /// The same bound for meshes, whose tight covers (`collision::inner_cover`)
     /// place large spheres deep inside and small ones only near the surface,
     /// so they reach a finer bound with fewer spheres than a grid (a grid at
     /// 1 cm exceeds the sphere budget on the embedded Fetch's base box).
@@ -493,7 +493,7 @@ pub fn cover_geometry(
 }
 
 /// Covers a mesh by its vertices: the tight cover of their convex hull
-/// (see [`super::inner_cover`]: every point of the hull covered, no point of
+/// (see `collision::inner_cover`: every point of the hull covered, no point of
 /// the union farther than [`SphereOptions::max_overshoot_m`] from it). A
 /// degenerate hull (a flat mesh) gets the grid cover of the box its vertices
 /// span.
