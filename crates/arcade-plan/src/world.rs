@@ -110,7 +110,8 @@ impl World {
     /// Whether the fast checker is asked first is decided on the first call,
     /// by timing both ways on a few motions of this world (see
     /// [`World::spheres_pay_off`]), and then kept up to date: one motion in
-    /// 64 (per thread) is checked both ways and timed, and the others go the
+    /// 64 (per thread; one in 512 once one way has taken under a quarter of
+    /// the other's time) is checked both ways and timed, and the others go the
     /// way that took less time on those samples (the validator's own
     /// workload: near a shelf or the torso the spheres flag more than on the
     /// calibration's free-space motions; on one MotionBenchMaker problem the
@@ -305,8 +306,12 @@ struct MotionTiming {
     exact_ns: AtomicU64,
 }
 
-/// One motion in this many (per thread) is checked both ways and timed.
+/// One motion in this many (per thread) is checked both ways and timed...
 const ADAPT_EVERY: u32 = 64;
+/// ...and one in this many once one way has taken under a quarter of the
+/// other's time on the samples so far (the samples' double work then costs
+/// more than a late switch would).
+const ADAPT_EVERY_CLEAR: u32 = 512;
 
 thread_local! {
     static ADAPT_COUNTER: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
@@ -500,17 +505,28 @@ impl StateValidator for Confirmed<'_> {
                 self.motion_exact_alone(a, b)
             };
         };
-        // Every ADAPT_EVERY-th motion of a thread is checked both ways, timed
-        // (in turn which way first); the others go the way that took less
-        // time over those samples so far (until there are some: the choice
-        // of `World::planning_validator`). Both ways give the same answer.
+        // Every ADAPT_EVERY-th motion of a thread (ADAPT_EVERY_CLEAR-th once
+        // one way clearly leads) is checked both ways, timed (in turn which
+        // way first); the others go the way that took less time over those
+        // samples so far (until there are some: the choice of
+        // `World::planning_validator`). Both ways give the same answer.
         let n = ADAPT_COUNTER.with(|c| {
             let v = c.get().wrapping_add(1);
             c.set(v);
             v
         });
-        if n.is_multiple_of(ADAPT_EVERY) {
-            let spheres_then_exact = (n / ADAPT_EVERY).is_multiple_of(2);
+        let (ts, te) = (
+            timing.spheres_ns.load(Ordering::Relaxed),
+            timing.exact_ns.load(Ordering::Relaxed),
+        );
+        let clear = ts.min(te) > 0 && ts.max(te) / 4 > ts.min(te);
+        let every = if clear {
+            ADAPT_EVERY_CLEAR
+        } else {
+            ADAPT_EVERY
+        };
+        if n.is_multiple_of(every) {
+            let spheres_then_exact = (n / every).is_multiple_of(2);
             let t0 = Instant::now();
             let first = if spheres_then_exact {
                 self.motion_spheres_first(a, b)
@@ -538,10 +554,6 @@ impl StateValidator for Confirmed<'_> {
             debug_assert_eq!(first, second);
             return first && second;
         }
-        let (ts, te) = (
-            timing.spheres_ns.load(Ordering::Relaxed),
-            timing.exact_ns.load(Ordering::Relaxed),
-        );
         let spheres = if ts == 0 && te == 0 {
             self.spheres
         } else {
