@@ -350,7 +350,8 @@ fn links_that_move_together_are_checked_once() {
     names.sort();
     assert_eq!(names, ["gripper_link", "wrist_roll_link"]);
     assert!(!c.is_valid(&ZERO));
-    assert!(c.contacts(&ZERO).len() == 2, "{:?}", c.contacts(&ZERO));
+    // Listed once, as the contact at every configuration.
+    assert_eq!(c.contacts(&ZERO), vec![(first.clone(), second.clone())]);
     let world = arcade_plan::world::World::new(&robot, &chain, &scene, Some(acm)).unwrap();
     assert!(
         world.fast.is_valid(&ZERO),

@@ -1288,8 +1288,10 @@ impl ExactChecker {
             }
         }
         for &(i, j) in self.self_pairs.iter().chain(&self.rigid_pairs) {
-            if parts_touch(&bodies[i], &poses[i], &bodies[j], &poses[j]) {
-                out.push((bodies[i].name.clone(), bodies[j].name.clone()));
+            let pair = (bodies[i].name.clone(), bodies[j].name.clone());
+            // (A rigid pair in contact is the static contact already listed.)
+            if !out.contains(&pair) && parts_touch(&bodies[i], &poses[i], &bodies[j], &poses[j]) {
+                out.push(pair);
             }
         }
         out
