@@ -461,7 +461,19 @@ struct Placement<'a> {
     axes: &'a mut [Vector],
 }
 
-impl Placement<'_> {
+impl<'a> Placement<'a> {
+    /// The configuration in `b` (placed by [`ExactChecker::place`]) of `checker`.
+    fn of(checker: &'a ExactChecker, b: &'a mut Buffers, axes: &'a mut [Vector]) -> Self {
+        Self {
+            checker,
+            poses: &b.poses,
+            centres: &b.centres,
+            placed: &mut b.placed,
+            done: &mut b.done,
+            axes,
+        }
+    }
+
     /// Places body `i`'s parts unless they are.
     fn ensure(&mut self, i: usize) {
         if !self.done[i] {
@@ -1164,14 +1176,7 @@ impl ExactChecker {
                     if !ok {
                         return true;
                     }
-                    let mut pl = Placement {
-                        checker: self,
-                        poses: &b.poses,
-                        centres: &b.centres,
-                        placed: &mut b.placed,
-                        done: &mut b.done,
-                        axes,
-                    };
+                    let mut pl = Placement::of(self, b, axes);
                     let Some(&i) = self.link_body.get(link).filter(|&&i| i != u32::MAX) else {
                         return false;
                     };
@@ -1262,16 +1267,7 @@ impl ExactChecker {
             let mut buffers = buffers.borrow_mut();
             let b = &mut *buffers;
             self.place(q, b)?;
-            Ok(self.with_axes(|axes| {
-                f(&mut Placement {
-                    checker: self,
-                    poses: &b.poses,
-                    centres: &b.centres,
-                    placed: &mut b.placed,
-                    done: &mut b.done,
-                    axes,
-                })
-            }))
+            Ok(self.with_axes(|axes| f(&mut Placement::of(self, b, axes))))
         })
     }
 
