@@ -424,8 +424,8 @@ struct Source {
 #[derive(Clone, Debug)]
 struct MovingLink {
     name: String,
-    /// The link, as the other side of a pair (its index in the robot).
-    me: Other,
+    /// The link's index in the robot.
+    link: usize,
     var: usize,
     /// Bounding sphere in the variable frame (padded).
     bound: [f32; 4],
@@ -1186,7 +1186,7 @@ impl FastChecker {
                 .collect();
             links.push(MovingLink {
                 name,
-                me: Other::Link(li),
+                link: li,
                 var: k,
                 bound: [
                     b.center[0] as f32,
@@ -1432,10 +1432,7 @@ impl FastChecker {
             let (chunks, _) = scratch.as_chunks_mut::<1>();
             let mut hit = 0u32;
             self.run::<1, true, 0>(&lanes, &mut hit, false, chunks, &mut |li, _, others| {
-                let Other::Link(link) = self.links[li].me else {
-                    return false;
-                };
-                stopped = visit(link, others);
+                stopped = visit(self.links[li].link, others);
                 stopped
             });
         };
@@ -1617,53 +1614,45 @@ impl FastChecker {
                 bounds[3 * li + 1] = b[1];
                 bounds[3 * li + 2] = b[2];
                 // Scene objects and fixed links.
-                for &oi in &link.boxes {
-                    let o = &self.boxes[oi as usize];
-                    if self.obstacle::<L, REPORT, W, BoxObs>(li, o, &b, hit, &mut ws) {
-                        let src = &self.box_src[oi as usize];
-                        if report(li, &src.name, std::slice::from_ref(&src.other)) {
-                            *hit = full;
-                            return;
-                        }
-                    } else if *hit == full || (any && *hit & !initial != 0) {
-                        return;
-                    }
+                if !self.obstacles::<L, REPORT, W, BoxObs>(
+                    li,
+                    (&link.boxes, &self.boxes, &self.box_src),
+                    &b,
+                    (hit, initial, any),
+                    &mut ws,
+                    report,
+                ) {
+                    return;
                 }
-                for &oi in &link.cyls {
-                    let o = &self.cyls[oi as usize];
-                    if self.obstacle::<L, REPORT, W, CylObs>(li, o, &b, hit, &mut ws) {
-                        let src = &self.cyl_src[oi as usize];
-                        if report(li, &src.name, std::slice::from_ref(&src.other)) {
-                            *hit = full;
-                            return;
-                        }
-                    } else if *hit == full || (any && *hit & !initial != 0) {
-                        return;
-                    }
+                if !self.obstacles::<L, REPORT, W, CylObs>(
+                    li,
+                    (&link.cyls, &self.cyls, &self.cyl_src),
+                    &b,
+                    (hit, initial, any),
+                    &mut ws,
+                    report,
+                ) {
+                    return;
                 }
-                for &oi in &link.sphs {
-                    let o = &self.sphs[oi as usize];
-                    if self.obstacle::<L, REPORT, W, SphObs>(li, o, &b, hit, &mut ws) {
-                        let src = &self.sph_src[oi as usize];
-                        if report(li, &src.name, std::slice::from_ref(&src.other)) {
-                            *hit = full;
-                            return;
-                        }
-                    } else if *hit == full || (any && *hit & !initial != 0) {
-                        return;
-                    }
+                if !self.obstacles::<L, REPORT, W, SphObs>(
+                    li,
+                    (&link.sphs, &self.sphs, &self.sph_src),
+                    &b,
+                    (hit, initial, any),
+                    &mut ws,
+                    report,
+                ) {
+                    return;
                 }
-                for &oi in &link.sets {
-                    let o = &self.sets[oi as usize];
-                    if self.obstacle::<L, REPORT, W, SetObs>(li, o, &b, hit, &mut ws) {
-                        let src = &self.set_src[oi as usize];
-                        if report(li, &src.name, std::slice::from_ref(&src.other)) {
-                            *hit = full;
-                            return;
-                        }
-                    } else if *hit == full || (any && *hit & !initial != 0) {
-                        return;
-                    }
+                if !self.obstacles::<L, REPORT, W, SetObs>(
+                    li,
+                    (&link.sets, &self.sets, &self.set_src),
+                    &b,
+                    (hit, initial, any),
+                    &mut ws,
+                    report,
+                ) {
+                    return;
                 }
                 // Rigid groups as distance fields: bound, clusters, spheres.
                 for &fi in &link.sdfs {
@@ -1826,7 +1815,11 @@ impl FastChecker {
                         }
                     }
                     if REPORT && *hit & 1 != 0 && before & 1 == 0 {
-                        if report(li, &other.name, std::slice::from_ref(&other.me)) {
+                        if report(
+                            li,
+                            &other.name,
+                            std::slice::from_ref(&Other::Link(other.link)),
+                        ) {
                             *hit = full;
                             return;
                         }
@@ -1837,6 +1830,36 @@ impl FastChecker {
                 }
             }
         }
+    }
+
+    /// Link `li` (bounding centre `b`) against its obstacles of one kind
+    /// (`list` indexes `obstacles` and `sources`), reporting each one lane 0
+    /// newly touches (REPORT). False when the kernel is done: every lane in
+    /// collision, one lane newly in collision with `any`, or a report
+    /// confirmed (then every lane is marked).
+    #[inline(always)]
+    fn obstacles<const L: usize, const REPORT: bool, const W: u8, O: Obstacle>(
+        &self,
+        li: usize,
+        (list, obstacles, sources): (&[u32], &[O], &[Source]),
+        b: &[[f32; L]; 3],
+        (hit, initial, any): (&mut u32, u32, bool),
+        ws: &mut World<'_, L>,
+        report: &mut dyn FnMut(usize, &str, &[Other]) -> bool,
+    ) -> bool {
+        let full = lane_mask::<L>();
+        for &oi in list {
+            if self.obstacle::<L, REPORT, W, O>(li, &obstacles[oi as usize], b, hit, ws) {
+                let src = &sources[oi as usize];
+                if report(li, &src.name, std::slice::from_ref(&src.other)) {
+                    *hit = full;
+                    return false;
+                }
+            } else if *hit == full || (any && *hit & !initial != 0) {
+                return false;
+            }
+        }
+        true
     }
 
     /// Link `li` (bounding centre `b`) against one obstacle: bound, then
