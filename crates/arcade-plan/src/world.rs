@@ -457,7 +457,8 @@ impl<'a> Confirmed<'a> {
     /// go to the exact checker ([`FastChecker::flagged_pairs`],
     /// [`ExactChecker::contact_among`]): a pair they pass is free of the
     /// exact geometry too, so the answer is the exact checker's on every
-    /// pair. Where the two checkers were not built from the same robot,
+    /// pair; none go when the fast checker's inscribed spheres prove a
+    /// contact the exact checker would find. Where the two checkers were not built from the same robot,
     /// group and scene, or the fixed links touch the scene, every pair is
     /// checked ([`ExactChecker::is_valid`]).
     fn exact_flagged(&self, q: &[f64]) -> bool {

@@ -65,6 +65,19 @@
 //!   another moving link) that the spheres flag at a configuration; the
 //!   sphere model is conservative pair by pair, so the planning validator
 //!   ([`crate::world::Confirmed`]) has the exact checker test only those.
+//! - **Contacts proven without the exact checker**: before that, a cheaper
+//!   pass tests each moving link's few inscribed spheres
+//!   ([`super::spheres::LinkSpheres::inner`], inside the shape the exact
+//!   checker tests by a millimetre) against the obstacles that are exact
+//!   shapes (scene primitives, fixed links' primitives; not a mesh's box or
+//!   spheres): one that meets such an obstacle proves the configuration in
+//!   contact, and nothing goes to the exact checker. Most configurations a
+//!   planner's trees reach into are deep in an obstacle: on 60
+//!   MotionBenchMaker problems with the official meshes the exact checker
+//!   confirmed about 660 000 contacts before and about 10 000 after. Where
+//!   the proofs rarely succeed (over a table most flagged configurations are
+//!   free), the pass is tried on one call in 32 only. Either way the answer
+//!   is the exact checker's.
 //! - **Self-collision**: every pair of links that can move relative to each
 //!   other and is not in the allowed-collision list (the caller's list, e.g.
 //!   [`super::AllowedCollisionMatrix`], plus the scene's
@@ -103,6 +116,7 @@
 
 use std::cell::RefCell;
 use std::collections::HashSet;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use arcade_core::robot::{Geometry, JointKind};
 use arcade_core::scene::{Scene, SceneShape};
@@ -419,6 +433,10 @@ pub(crate) enum Other {
 struct Source {
     name: String,
     other: Other,
+    /// Whether the obstacle lies within the shape the exact checker tests
+    /// (a scene primitive, a fixed link's primitive; not a mesh's box or
+    /// spheres): a moving link's inscribed sphere meeting it proves contact.
+    exact: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -440,6 +458,9 @@ struct MovingLink {
     sdfs: Vec<u32>,
     /// Earlier moving links (other variable) to test against.
     partners: Vec<u32>,
+    /// The link's inscribed spheres (see [`SphereModel`]'s `inner`), a range
+    /// of [`FastChecker::inner`].
+    inner: std::ops::Range<usize>,
 }
 
 /// The fast sphere-based collision checker for one chain, robot and scene.
@@ -458,6 +479,9 @@ pub struct FastChecker {
     clusters: Vec<Cluster>,
     /// Runs of [`SUPER_SIZE`] clusters (`spheres` holds the cluster range).
     supers: Vec<Cluster>,
+    /// Inscribed spheres of the moving links in their variable's frame: x,
+    /// y, z, r (not padded).
+    inner: Vec<[f32; 4]>,
     boxes: Vec<BoxObs>,
     cyls: Vec<CylObs>,
     sphs: Vec<SphObs>,
@@ -477,7 +501,60 @@ pub struct FastChecker {
     kernel: Kernel,
     motion_kernel: Kernel,
     scratch_len: usize,
+    /// How often the inscribed spheres proved a contact (see
+    /// [`FastChecker::flagged_pairs`]).
+    proofs: ProofStats,
 }
+
+/// Counts of [`FastChecker::flagged_pairs`]' calls, proof attempts and
+/// proofs, shared by the threads using a checker (relaxed atomics; they
+/// steer the time only, never an answer).
+#[derive(Debug, Default)]
+struct ProofStats {
+    calls: AtomicU64,
+    tries: AtomicU64,
+    proven: AtomicU64,
+}
+
+impl Clone for ProofStats {
+    fn clone(&self) -> Self {
+        let get = |a: &AtomicU64| AtomicU64::new(a.load(Ordering::Relaxed));
+        Self {
+            calls: get(&self.calls),
+            tries: get(&self.tries),
+            proven: get(&self.proven),
+        }
+    }
+}
+
+impl ProofStats {
+    /// Whether to try a proof on this call: always while fewer than
+    /// [`PROOF_WARM_UP`] tries are counted or at least one in
+    /// [`PROOF_PAYS`] succeeded; else on every [`PROOF_SAMPLE`]-th call
+    /// (over a table most flagged configurations are free, and the proof
+    /// pass would only add to the report pass).
+    fn should_try(&self) -> bool {
+        let calls = self.calls.fetch_add(1, Ordering::Relaxed);
+        let tries = self.tries.load(Ordering::Relaxed);
+        tries < PROOF_WARM_UP
+            || self.proven.load(Ordering::Relaxed) * PROOF_PAYS >= tries
+            || calls.is_multiple_of(PROOF_SAMPLE)
+    }
+
+    fn record(&self, proven: bool) {
+        self.tries.fetch_add(1, Ordering::Relaxed);
+        if proven {
+            self.proven.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+/// Proof tries before their success rate decides (see [`ProofStats`]).
+const PROOF_WARM_UP: u64 = 64;
+/// A proof pass pays when at least one try in this many proves a contact.
+const PROOF_PAYS: u64 = 4;
+/// While they do not, one call in this many tries.
+const PROOF_SAMPLE: u64 = 32;
 
 fn to_f32_rot(r: &Matrix3<f64>) -> [f32; 9] {
     let mut o = [0.0f32; 9];
@@ -819,14 +896,17 @@ impl FastChecker {
         }
 
         // Obstacles: scene objects, then fixed links.
-        let mut prims: Vec<(Prim, String, Option<usize>)> = Vec::new();
+        // (primitive, name, owning fixed link, whether it is the exact shape)
+        let mut prims: Vec<(Prim, String, Option<usize>, bool)> = Vec::new();
         for obj in &scene.objects {
-            prims.push((scene_prim(obj)?, obj.name.clone(), None));
+            let exact = !matches!(obj.shape, SceneShape::Mesh { .. });
+            prims.push((scene_prim(obj)?, obj.name.clone(), None, exact));
         }
         // Scene objects are known to the exact checker by their index in the scene.
-        let source = |i: usize, name: &String, owner: &Option<usize>| Source {
+        let source = |i: usize, name: &String, owner: &Option<usize>, exact: bool| Source {
             name: name.clone(),
             other: owner.map_or(Other::Object(i), Other::Link),
+            exact,
         };
         let n_scene = prims.len();
         let mut fixed_collisions = Vec::new();
@@ -836,7 +916,7 @@ impl FastChecker {
             }
             let pose = poses0[li];
             // Fixed link vs scene: its spheres against each scene object.
-            for (p, name, _) in prims.iter().take(n_scene) {
+            for (p, name, _, _) in prims.iter().take(n_scene) {
                 let hit = model.links[li].spheres.iter().any(|s| {
                     let c = pose.transform_point(&Vector3::from(s.center));
                     p.hits_sphere(&c, s.radius)
@@ -853,7 +933,8 @@ impl FastChecker {
                 match link_prims(&pose, shape) {
                     Some(ps) => {
                         for p in ps {
-                            prims.push((p, link.name.clone(), Some(li)));
+                            // A capsule's pieces lie within it.
+                            prims.push((p, link.name.clone(), Some(li), true));
                         }
                     }
                     None => mesh = true,
@@ -864,7 +945,12 @@ impl FastChecker {
                 // too), in compact sets of up to CLUSTER_SIZE, each one obstacle.
                 let mut placed = placed_spheres(&pose, &model.links[li].spheres);
                 for g in compact_groups(&mut placed, CLUSTER_SIZE) {
-                    prims.push((Prim::Set(placed[g].to_vec()), link.name.clone(), Some(li)));
+                    prims.push((
+                        Prim::Set(placed[g].to_vec()),
+                        link.name.clone(),
+                        Some(li),
+                        false,
+                    ));
                 }
             }
         }
@@ -876,7 +962,7 @@ impl FastChecker {
         let mut set_src = Vec::new();
         // Per prim: (kind, index).
         let mut prim_index = Vec::with_capacity(prims.len());
-        for (pi, (p, name, owner)) in prims.iter().enumerate() {
+        for (pi, (p, name, owner, exact)) in prims.iter().enumerate() {
             match p {
                 Prim::Box { pose, h } => {
                     prim_index.push((0u8, boxes.len() as u32));
@@ -887,7 +973,7 @@ impl FastChecker {
                         br: ((h[0] * h[0] + h[1] * h[1] + h[2] * h[2]).sqrt() * (1.0 + 1e-6) + 1e-5)
                             as f32,
                     });
-                    box_src.push(source(pi, name, owner));
+                    box_src.push(source(pi, name, owner, *exact));
                 }
                 Prim::Cyl { pose, r, hl } => {
                     prim_index.push((1, cyls.len() as u32));
@@ -898,7 +984,7 @@ impl FastChecker {
                         hl: *hl as f32,
                         br: ((r * r + hl * hl).sqrt() * (1.0 + 1e-6) + 1e-5) as f32,
                     });
-                    cyl_src.push(source(pi, name, owner));
+                    cyl_src.push(source(pi, name, owner, *exact));
                 }
                 Prim::Sph { c, r } => {
                     prim_index.push((2, sphs.len() as u32));
@@ -906,7 +992,7 @@ impl FastChecker {
                         c: v3(c),
                         r: *r as f32,
                     });
-                    sph_src.push(source(pi, name, owner));
+                    sph_src.push(source(pi, name, owner, *exact));
                 }
                 Prim::Set(set) => {
                     let (bc, br) = p.bounding_sphere();
@@ -926,7 +1012,7 @@ impl FastChecker {
                         members,
                         n: set.len().min(CLUSTER_SIZE),
                     });
-                    set_src.push(source(pi, name, owner));
+                    set_src.push(source(pi, name, owner, *exact));
                 }
             }
         }
@@ -958,6 +1044,7 @@ impl FastChecker {
         order.sort_by_key(|&li| link_var[li]);
         let mut spheres = Vec::new();
         let mut clusters = Vec::new();
+        let mut inner: Vec<[f32; 4]> = Vec::new();
         let mut supers = Vec::new();
         let mut sdfs: Vec<SdfObs> = Vec::new();
         let mut sdf_index: std::collections::HashMap<(u64, Option<usize>, Vec<usize>), usize> =
@@ -1021,6 +1108,16 @@ impl FastChecker {
             let Some(b) = bounding_sphere(&local) else {
                 continue;
             };
+            let istart = inner.len();
+            inner.extend(
+                placed_spheres(&var_from_link, &model.links[li].inner)
+                    .iter()
+                    .map(|s| s.center.map(|c| c as f32))
+                    .map(|[x, y, z]| [x, y, z, 0.0]),
+            );
+            for (dst, s) in inner[istart..].iter_mut().zip(&model.links[li].inner) {
+                dst[3] = s.radius as f32;
+            }
             // Clusters: compact groups of up to CLUSTER_SIZE spheres (recursive median
             // splits along the longest extent).
             let groups = compact_groups(&mut local, CLUSTER_SIZE);
@@ -1120,7 +1217,7 @@ impl FastChecker {
                 .collect();
             let (mut lb, mut lc, mut ls, mut lset) =
                 (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-            for ((prim, oname, owner), &(kind, idx)) in prims.iter().zip(&prim_index) {
+            for ((prim, oname, owner, _), &(kind, idx)) in prims.iter().zip(&prim_index) {
                 if is_allowed(&name, oname) {
                     continue;
                 }
@@ -1203,6 +1300,7 @@ impl FastChecker {
                 sets: lset,
                 sdfs: lsdf,
                 partners,
+                inner: istart..inner.len(),
             });
         }
         let mut var_links = vec![0..0; dof];
@@ -1221,6 +1319,7 @@ impl FastChecker {
             spheres,
             clusters,
             supers,
+            inner,
             boxes,
             cyls,
             sphs,
@@ -1236,6 +1335,7 @@ impl FastChecker {
             kernel,
             motion_kernel: options.kernel.unwrap_or_else(Kernel::best_for_motions),
             scratch_len,
+            proofs: ProofStats::default(),
         })
     }
 
@@ -1408,8 +1508,12 @@ impl FastChecker {
     /// robot) and what the flagged obstacle stands for (one scene object or
     /// fixed link; the links of a rigid group's distance field; another
     /// moving link), and returns true to stop (a contact confirmed). Returns
-    /// whether a visit stopped it; `None` when `q` is malformed or a fixed
-    /// link touches the scene (every configuration is then in collision).
+    /// whether it stopped at a contact: a visit returned true, or, before any
+    /// visit, the moving links' inscribed spheres proved a contact with an
+    /// obstacle that is an exact shape (a scene primitive, a fixed link's
+    /// primitive; see the module docs), which the exact checker would find
+    /// too; `None` when `q` is malformed or a fixed link touches the scene
+    /// (every configuration is then in collision).
     ///
     /// The sphere model is conservative pair by pair: a pair it does not
     /// flag is free of the exact geometry too, so the exact checker need
@@ -1430,6 +1534,17 @@ impl FastChecker {
         let mut stopped = false;
         let mut go = |scratch: &mut [f32]| {
             let (chunks, _) = scratch.as_chunks_mut::<1>();
+            // A contact the inscribed spheres prove needs no exact test
+            // (most configurations a planner's trees reach into are deep in
+            // an obstacle), and their pass is cheaper than the report pass.
+            if self.proofs.should_try() {
+                let proven = self.proves_contact(&lanes, chunks);
+                self.proofs.record(proven);
+                if proven {
+                    stopped = true;
+                    return;
+                }
+            }
             let mut hit = 0u32;
             self.run::<1, true, 0>(&lanes, &mut hit, false, chunks, &mut |li, _, others| {
                 stopped = visit(self.links[li].link, others);
@@ -1849,8 +1964,9 @@ impl FastChecker {
     ) -> bool {
         let full = lane_mask::<L>();
         for &oi in list {
-            if self.obstacle::<L, REPORT, W, O>(li, &obstacles[oi as usize], b, hit, ws) {
-                let src = &sources[oi as usize];
+            let o = &obstacles[oi as usize];
+            let src = &sources[oi as usize];
+            if self.obstacle::<L, REPORT, W, O>(li, o, b, hit, ws) {
                 if report(li, &src.name, std::slice::from_ref(&src.other)) {
                     *hit = full;
                     return false;
@@ -1933,6 +2049,70 @@ impl FastChecker {
             return true;
         }
         false
+    }
+
+    /// Whether the inscribed spheres of a moving link prove it in contact
+    /// with a scene object or fixed link whose primitive is the exact shape
+    /// (one configuration, `q` lane 0; `scratch` must hold the variable
+    /// frames): a sphere inside the link's exact shape by
+    /// [`INNER_MARGIN_M`](super::spheres::INNER_MARGIN_M) that meets such an
+    /// obstacle in single precision means the exact shapes overlap.
+    fn proves_contact(&self, q: &Lanes, scratch: &mut [[f32; 1]]) -> bool {
+        if self.inner.is_empty() || scratch.len() < 12 * self.dof {
+            return false;
+        }
+        let mut f = [[0.0f32; 1]; 12];
+        for (k, var) in self.vars.iter().enumerate() {
+            if k == 0 {
+                for (fi, &v) in f.iter_mut().zip(var.rot.iter().chain(&var.trans)) {
+                    *fi = [v];
+                }
+            } else {
+                compose::<1>(&mut f, var);
+            }
+            let (s, c) = sin_cos_lanes::<1>(&q[k], var);
+            apply_motion::<1>(&mut f, var, &q[k], &s, &c);
+            for li in self.var_links[k].clone() {
+                let link = &self.links[li];
+                if link.inner.is_empty() {
+                    continue;
+                }
+                let b = xform::<1>(&f, link.bound[0], link.bound[1], link.bound[2]);
+                if self.inner_meets(li, (&link.boxes, &self.boxes, &self.box_src), &b, &f)
+                    || self.inner_meets(li, (&link.cyls, &self.cyls, &self.cyl_src), &b, &f)
+                    || self.inner_meets(li, (&link.sphs, &self.sphs, &self.sph_src), &b, &f)
+                {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// Whether one of link `li`'s inscribed spheres (variable frame `f`,
+    /// bounding centre `b`) meets one of its obstacles of a kind that is an
+    /// exact shape.
+    #[inline(always)]
+    fn inner_meets<O: Obstacle>(
+        &self,
+        li: usize,
+        (list, obstacles, sources): (&[u32], &[O], &[Source]),
+        b: &[[f32; 1]; 3],
+        f: &[[f32; 1]; 12],
+    ) -> bool {
+        let link = &self.links[li];
+        let r = link.bound[3];
+        list.iter().any(|&oi| {
+            let (o, src) = (&obstacles[oi as usize], &sources[oi as usize]);
+            let (oc, or) = o.bounding_sphere();
+            src.exact
+                && sph_test::<1, 0>(oc, or, &b[0], &b[1], &b[2], r) & 1 != 0
+                && o.test::<1, 0>(&b[0], &b[1], &b[2], r) & 1 != 0
+                && self.inner[link.inner.clone()].iter().any(|s| {
+                    let p = xform::<1>(f, s[0], s[1], s[2]);
+                    o.lanes::<1>(&p[0], &p[1], &p[2], s[3])[0] < 0.0
+                })
+        })
     }
 
     /// Computes the world positions of the spheres of cluster `ci` (of link
@@ -2622,6 +2802,40 @@ fn pair_test<const L: usize, const W: u8>(a: [&[f32; L]; 3], b: [&[f32; L]; 3], 
 #[allow(clippy::expect_used, clippy::unwrap_used)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// A pair the inscribed spheres prove in contact (no visit needed) is in
+    /// contact for the exact checker too, and most configurations in contact
+    /// over a table are proven so.
+    #[test]
+    fn inscribed_spheres_prove_only_contacts_the_exact_checker_finds() {
+        let robot = arcade_core::fetch::fetch().unwrap();
+        let held = std::collections::HashMap::from([("torso_lift_joint".to_owned(), 0.15)]);
+        let chain = arcade_core::group::load_group(&robot, "arm", None, &held).unwrap();
+        let scene = Scene::embedded("pick_and_place").unwrap();
+        let world = crate::world::World::new(&robot, &chain, &scene, None).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let limits = chain.joints().iter().map(|j| &j.limits);
+        let bounds = crate::planner::Bounds::from_joint_limits(limits).unwrap();
+        let (mut proven, mut contact) = (0, 0);
+        for _ in 0..4000 {
+            let q: Vec<f64> = (bounds.lower().iter().zip(bounds.upper()))
+                .map(|(&lo, &hi)| rng.random_range(lo..=hi))
+                .collect();
+            let free = world.exact.is_valid(&q);
+            contact += usize::from(!free);
+            // Visits that never confirm: only a proof stops the pass.
+            if world.fast.flagged_pairs(&q, &mut |_, _| false) == Some(true) {
+                proven += 1;
+                assert!(!free, "proven in contact but exactly free: {q:?}");
+            }
+        }
+        println!("{proven} of {contact} configurations in contact proven by the inscribed spheres");
+        assert!(
+            proven >= 200 && 2 * proven >= contact,
+            "{proven} of {contact}"
+        );
+    }
 
     #[test]
     fn sin_cos_is_accurate() {

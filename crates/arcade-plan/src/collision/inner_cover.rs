@@ -119,6 +119,7 @@ pub(crate) fn cover_solid(
     if cells.is_empty() {
         return Ok(ShapeCover {
             spheres: Vec::new(),
+            inner: Vec::new(),
             overshoot_bound_m: 0.0,
             volume_m3: volume,
         });
@@ -207,6 +208,7 @@ pub(crate) fn cover_solid(
     debug_assert_eq!(left, 0);
     Ok(ShapeCover {
         spheres,
+        inner: Vec::new(),
         overshoot_bound_m: bound.max(0.0),
         volume_m3: volume,
     })

@@ -34,6 +34,18 @@
 //!
 //! [`SphereModel::coverage`] reports, per link, the geometry volume, the
 //! sphere-union volume (Monte Carlo) and the overshoot bound.
+//!
+//! Each link also gets a few **inscribed spheres** ([`LinkSpheres::inner`]):
+//! spheres inside the solid the exact checker tests (a primitive, a mesh's
+//! convex hull), at least [`INNER_MARGIN_M`] from its boundary, so that an
+//! obstacle meeting one of them certainly meets the exact shape, and the
+//! fast checker can report such a contact without asking the exact one
+//! (most configurations a planner's trees reach into obstacles are deep in
+//! contact). Shapes the exact checker tests as a triangle surface (closed
+//! non-convex meshes), and meshes given by their vertices alone, get none.
+//! They are picked greedily, largest first, from the centres of a grid over
+//! the shape's box, with their depth from the exact signed distance (the face
+//! planes of a hull).
 
 use arcade_core::Robot;
 use arcade_core::robot::Geometry;
@@ -145,6 +157,10 @@ impl Default for SphereOptions {
 pub struct ShapeCover {
     /// The spheres.
     pub spheres: Vec<Sphere>,
+    /// Spheres inside the shape as the exact checker tests it, at least
+    /// [`INNER_MARGIN_M`] from its boundary (see the module docs); empty
+    /// where that is not known.
+    pub inner: Vec<Sphere>,
     /// Upper bound (m) on how far the union reaches outside the shape.
     pub overshoot_bound_m: f64,
     /// Volume of the shape (m^3).
@@ -158,6 +174,9 @@ pub struct LinkSpheres {
     pub link: String,
     /// Spheres covering all collision shapes of the link.
     pub spheres: Vec<Sphere>,
+    /// Inscribed spheres of the link's shapes ([`ShapeCover::inner`]): an
+    /// obstacle that meets one meets the link's exact geometry.
+    pub inner: Vec<Sphere>,
     /// Bounding sphere of [`Self::spheres`] (`None` for a link without collision geometry).
     pub bound: Option<Sphere>,
     /// Largest overshoot bound of the link's shapes (m).
@@ -253,6 +272,7 @@ impl SphereModel {
         let mut links = Vec::with_capacity(robot.links.len());
         for link in &robot.links {
             let mut spheres = Vec::new();
+            let mut inner = Vec::new();
             let mut overshoot = 0.0f64;
             let mut volume = 0.0;
             for shape in &link.collision {
@@ -265,11 +285,18 @@ impl SphereModel {
                         .iter()
                         .map(|s| transform_sphere(&shape.origin, s)),
                 );
+                inner.extend(
+                    cover
+                        .inner
+                        .iter()
+                        .map(|s| transform_sphere(&shape.origin, s)),
+                );
             }
             let bound = bounding_sphere(&spheres);
             links.push(LinkSpheres {
                 link: link.name.clone(),
                 spheres,
+                inner,
                 bound,
                 overshoot_bound_m: overshoot,
                 geometry_volume_m3: volume,
@@ -453,20 +480,38 @@ pub fn cover_geometry(
                 0.5 * positive(link, "box size y", size[1])?,
                 0.5 * positive(link, "box size z", size[2])?,
             ];
-            cover_box(link, [0.0; 3], h, options)
+            let mut cover = cover_box(link, [0.0; 3], h, options)?;
+            cover.inner = inscribed_spheres(
+                &|p| (0..3).map(|k| p[k].abs() - h[k]).fold(f64::MIN, f64::max),
+                [-h[0], -h[1], -h[2]],
+                h,
+            );
+            Ok(cover)
         }
         Geometry::Cylinder { radius, length } => {
             let r = positive(link, "cylinder radius", radius)?;
             let l = positive(link, "cylinder length", length)?;
-            cover_cylinder(link, r, 0.5 * l, options)
+            let mut cover = cover_cylinder(link, r, 0.5 * l, options)?;
+            cover.inner = inscribed_spheres(
+                &|p| (p[0].hypot(p[1]) - r).max(p[2].abs() - 0.5 * l),
+                [-r, -r, -0.5 * l],
+                [r, r, 0.5 * l],
+            );
+            Ok(cover)
         }
         Geometry::Sphere { radius } => {
             let r = positive(link, "sphere radius", radius)?;
+            let sphere = Sphere {
+                center: [0.0; 3],
+                radius: r,
+            };
             Ok(ShapeCover {
-                spheres: vec![Sphere {
-                    center: [0.0; 3],
-                    radius: r,
-                }],
+                spheres: vec![sphere],
+                inner: inscribed_spheres(
+                    &|p| (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() - r,
+                    [-r; 3],
+                    [r; 3],
+                ),
                 overshoot_bound_m: 0.0,
                 volume_m3: 4.0 / 3.0 * std::f64::consts::PI * r.powi(3),
             })
@@ -475,6 +520,15 @@ pub fn cover_geometry(
             let r = positive(link, "capsule radius", radius)?;
             let l = positive(link, "capsule length", length)?;
             let mut cover = cover_cylinder(link, r, 0.5 * l, options)?;
+            let hl = 0.5 * l;
+            cover.inner = inscribed_spheres(
+                &|p| {
+                    let z = p[2].clamp(-hl, hl);
+                    (p[0] * p[0] + p[1] * p[1] + (p[2] - z) * (p[2] - z)).sqrt() - r
+                },
+                [-r, -r, -hl - r],
+                [r, r, hl + r],
+            );
             for z in [-0.5 * l, 0.5 * l] {
                 cover.spheres.push(Sphere {
                     center: [0.0, 0.0, z],
@@ -514,8 +568,13 @@ pub fn cover_mesh(
         options.mesh_overshoot_m.to_bits(),
         options.max_spheres_per_shape,
     );
+    // Without the triangles it is not known whether the exact checker tests
+    // the hull or the surface: no inscribed spheres.
     super::inner_cover::cached(key, || match ConvexPolyhedron::from_convex_hull(&points) {
-        Some(hull) => cover_hull(link, &hull, lo, hi, options),
+        Some(hull) => cover_hull(link, &hull, lo, hi, options).map(|c| ShapeCover {
+            inner: Vec::new(),
+            ..c
+        }),
         None => box_cover(link, lo, hi, options),
     })
 }
@@ -620,7 +679,57 @@ fn cover_hull(
         }
     };
     let volume = hull.mass_properties(1.0).mass();
-    solid_cover(link, &sd, &planar, lo, hi, volume, options)
+    let cover = solid_cover(link, &sd, &planar, lo, hi, volume, options)?;
+    Ok(ShapeCover {
+        inner: inscribed_spheres(&planar, lo, hi),
+        ..cover
+    })
+}
+
+/// How far inside its shape an inscribed sphere stays (m): the slack for the
+/// fast checker's single-precision placement.
+pub const INNER_MARGIN_M: f64 = 1e-3;
+/// Inscribed spheres per shape, at most.
+const INNER_PER_SHAPE: usize = 8;
+/// Grid points per axis of the candidate centres.
+const INNER_GRID: usize = 8;
+/// Smallest inscribed radius kept (m, after the margin).
+const INNER_MIN_RADIUS_M: f64 = 2e-3;
+
+/// Up to [`INNER_PER_SHAPE`] spheres inside the convex solid with signed
+/// distance `sd` (negative inside, exact there) in the box `lo..hi`, each
+/// [`INNER_MARGIN_M`] short of the boundary: grid cell centres, largest
+/// first (ties to the lower index), each new one at least three quarters of
+/// the larger radius from those taken.
+fn inscribed_spheres(sd: &dyn Fn([f64; 3]) -> f64, lo: [f64; 3], hi: [f64; 3]) -> Vec<Sphere> {
+    let n = INNER_GRID;
+    let at = |i: usize, k: usize| lo[k] + (hi[k] - lo[k]) * (i as f64 + 0.5) / n as f64;
+    let mut candidates: Vec<Sphere> = Vec::with_capacity(n * n * n + 1);
+    let centre = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
+    for c in std::iter::once(centre)
+        .chain((0..n * n * n).map(|i| [at(i / (n * n), 0), at(i / n % n, 1), at(i % n, 2)]))
+    {
+        let radius = -sd(c) - INNER_MARGIN_M;
+        if radius.is_finite() && radius >= INNER_MIN_RADIUS_M {
+            candidates.push(Sphere { center: c, radius });
+        }
+    }
+    // Stable: equal radii keep the grid order.
+    candidates.sort_by(|a, b| b.radius.total_cmp(&a.radius));
+    let mut taken: Vec<Sphere> = Vec::with_capacity(INNER_PER_SHAPE);
+    for c in candidates {
+        if taken.len() == INNER_PER_SHAPE {
+            break;
+        }
+        let apart = taken.iter().all(|t| {
+            let d = 0.75 * t.radius.max(c.radius);
+            dist2(t.center, c.center) >= d * d
+        });
+        if apart {
+            taken.push(c);
+        }
+    }
+    taken
 }
 
 fn solid_cover(
@@ -768,6 +877,7 @@ fn cover_box(
     }
     Ok(ShapeCover {
         spheres,
+        inner: Vec::new(),
         overshoot_bound_m: b.max(0.0),
         volume_m3: 8.0 * h[0] * h[1] * h[2],
     })
@@ -889,6 +999,7 @@ fn cover_cylinder(
     }
     Ok(ShapeCover {
         spheres,
+        inner: Vec::new(),
         overshoot_bound_m: worst.max(0.0),
         volume_m3: std::f64::consts::PI * r * r * 2.0 * hl,
     })
@@ -992,6 +1103,82 @@ mod tests {
                 assert!(gap <= o.mesh_overshoot_m + 1e-6, "{gap} m out at {p:?}");
             }
         }
+    }
+
+    /// Points on a sphere `margin` beyond `s` (random directions).
+    fn around(s: &Sphere, margin: f64, rng: &mut ChaCha8Rng) -> [f64; 3] {
+        let d = [0; 3].map(|_| rng.random_range(-1.0..=1.0f64));
+        let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt().max(1e-9);
+        [0, 1, 2].map(|k| s.center[k] + (s.radius + margin) * d[k] / n)
+    }
+
+    #[test]
+    fn inscribed_spheres_lie_inside_their_shapes_by_the_margin() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let o = SphereOptions::default();
+        let margin = 0.999 * INNER_MARGIN_M;
+        for g in [
+            Geometry::Box {
+                size: [0.3, 0.1, 0.05],
+            },
+            Geometry::Cylinder {
+                radius: 0.05,
+                length: 0.4,
+            },
+            Geometry::Sphere { radius: 0.07 },
+            Geometry::Capsule {
+                radius: 0.04,
+                length: 0.2,
+            },
+        ] {
+            let cover = cover_geometry("shape", &g, &o).unwrap();
+            assert!(
+                (2..=INNER_PER_SHAPE).contains(&cover.inner.len())
+                    || matches!(g, Geometry::Sphere { .. }),
+                "{g:?}: {} inscribed spheres",
+                cover.inner.len()
+            );
+            assert!(!cover.inner.is_empty(), "{g:?}");
+            for s in &cover.inner {
+                assert!(s.radius >= INNER_MIN_RADIUS_M, "{g:?}: {s:?}");
+                for _ in 0..500 {
+                    let p = around(s, margin, &mut rng);
+                    assert!(
+                        point_in_geometry(&Transform::IDENTITY, &g, p),
+                        "{g:?}: {s:?}, {p:?}"
+                    );
+                }
+            }
+        }
+        // A convex hull (a random point cloud): inside every face plane by the margin.
+        let points: Vec<Vector> = (0..60)
+            .map(|_| {
+                Vector::new(
+                    rng.random_range(-0.1..=0.1),
+                    rng.random_range(-0.04..=0.04),
+                    rng.random_range(-0.03..=0.03),
+                )
+            })
+            .collect();
+        let hull = ConvexPolyhedron::from_convex_hull(&points).unwrap();
+        let (lo, hi) = ([-0.1, -0.04, -0.03], [0.1, 0.04, 0.03]);
+        let cover = cover_hull("cloud", &hull, lo, hi, &o).unwrap();
+        assert!(cover.inner.len() >= 2, "{}", cover.inner.len());
+        for s in &cover.inner {
+            for _ in 0..500 {
+                let p = around(s, margin, &mut rng);
+                let p = Vector::new(p[0], p[1], p[2]);
+                assert!(hull.contains_local_point(p), "{s:?}: {p:?}");
+            }
+        }
+        // Vertices alone: whether the exact checker tests the hull is not known.
+        let verts: Vec<[f64; 3]> = points.iter().map(|p| [p.x, p.y, p.z]).collect();
+        assert!(
+            cover_mesh("cloud", &verts, [1.0; 3], &o)
+                .unwrap()
+                .inner
+                .is_empty()
+        );
     }
 
     #[test]
