@@ -461,6 +461,8 @@ struct MovingLink {
     /// The link's inscribed spheres (see [`SphereModel`]'s `inner`), a range
     /// of [`FastChecker::inner`].
     inner: std::ops::Range<usize>,
+    /// A sphere containing them, in the variable frame (radius 0: none).
+    inner_bound: [f32; 4],
 }
 
 /// The fast sphere-based collision checker for one chain, robot and scene.
@@ -1118,6 +1120,14 @@ impl FastChecker {
             for (dst, s) in inner[istart..].iter_mut().zip(&model.links[li].inner) {
                 dst[3] = s.radius as f32;
             }
+            let inner_bound = bounding_sphere(&placed_spheres(
+                &var_from_link,
+                &model.links[li].inner,
+            ))
+            .map_or([0.0; 4], |ib| {
+                let c = ib.center.map(|c| c as f32);
+                [c[0], c[1], c[2], (ib.radius * (1.0 + 1e-6) + 1e-5) as f32]
+            });
             // Clusters: compact groups of up to CLUSTER_SIZE spheres (recursive median
             // splits along the longest extent).
             let groups = compact_groups(&mut local, CLUSTER_SIZE);
@@ -1301,6 +1311,7 @@ impl FastChecker {
                 sdfs: lsdf,
                 partners,
                 inner: istart..inner.len(),
+                inner_bound,
             });
         }
         let mut var_links = vec![0..0; dof];
@@ -2077,7 +2088,8 @@ impl FastChecker {
                 if link.inner.is_empty() {
                     continue;
                 }
-                let b = xform::<1>(&f, link.bound[0], link.bound[1], link.bound[2]);
+                let ib = link.inner_bound;
+                let b = xform::<1>(&f, ib[0], ib[1], ib[2]);
                 if self.inner_meets(li, (&link.boxes, &self.boxes, &self.box_src), &b, &f)
                     || self.inner_meets(li, (&link.cyls, &self.cyls, &self.cyl_src), &b, &f)
                     || self.inner_meets(li, (&link.sphs, &self.sphs, &self.sph_src), &b, &f)
@@ -2089,9 +2101,9 @@ impl FastChecker {
         false
     }
 
-    /// Whether one of link `li`'s inscribed spheres (variable frame `f`,
-    /// bounding centre `b`) meets one of its obstacles of a kind that is an
-    /// exact shape.
+    /// Whether one of link `li`'s inscribed spheres (variable frame `f`, the
+    /// centre of their bound `b`) meets one of its obstacles of a kind that
+    /// is an exact shape.
     #[inline(always)]
     fn inner_meets<O: Obstacle>(
         &self,
@@ -2101,7 +2113,7 @@ impl FastChecker {
         f: &[[f32; 1]; 12],
     ) -> bool {
         let link = &self.links[li];
-        let r = link.bound[3];
+        let r = link.inner_bound[3];
         list.iter().any(|&oi| {
             let (o, src) = (&obstacles[oi as usize], &sources[oi as usize]);
             let (oc, or) = o.bounding_sphere();
