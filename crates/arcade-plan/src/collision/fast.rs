@@ -1110,23 +1110,15 @@ impl FastChecker {
             let Some(b) = bounding_sphere(&local) else {
                 continue;
             };
+            let placed_inner = placed_spheres(&var_from_link, &model.links[li].inner);
             let istart = inner.len();
-            inner.extend(
-                placed_spheres(&var_from_link, &model.links[li].inner)
-                    .iter()
-                    .map(|s| s.center.map(|c| c as f32))
-                    .map(|[x, y, z]| [x, y, z, 0.0]),
-            );
-            for (dst, s) in inner[istart..].iter_mut().zip(&model.links[li].inner) {
-                dst[3] = s.radius as f32;
-            }
-            let inner_bound = bounding_sphere(&placed_spheres(
-                &var_from_link,
-                &model.links[li].inner,
-            ))
-            .map_or([0.0; 4], |ib| {
-                let c = ib.center.map(|c| c as f32);
-                [c[0], c[1], c[2], (ib.radius * (1.0 + 1e-6) + 1e-5) as f32]
+            inner.extend(placed_inner.iter().map(|s| {
+                let [x, y, z] = s.center.map(|c| c as f32);
+                [x, y, z, s.radius as f32]
+            }));
+            let inner_bound = bounding_sphere(&placed_inner).map_or([0.0; 4], |ib| {
+                let [x, y, z] = ib.center.map(|c| c as f32);
+                [x, y, z, (ib.radius * (1.0 + 1e-6) + 1e-5) as f32]
             });
             // Clusters: compact groups of up to CLUSTER_SIZE spheres (recursive median
             // splits along the longest extent).
