@@ -1714,15 +1714,7 @@ impl FastChecker {
         let initial = *hit;
         let mut f = [[0.0f32; L]; 12];
         for (k, var) in self.vars.iter().enumerate() {
-            if k == 0 {
-                for (fi, &v) in f.iter_mut().zip(var.rot.iter().chain(&var.trans)) {
-                    *fi = [v; L];
-                }
-            } else {
-                compose::<L>(&mut f, var);
-            }
-            let (s, c) = sin_cos_lanes::<L>(&q[k], var);
-            apply_motion::<L>(&mut f, var, &q[k], &s, &c);
+            advance_frame::<L>(&mut f, k, var, &q[k]);
             ws.frames[12 * k..12 * k + 12].copy_from_slice(&f);
 
             for li in self.var_links[k].clone() {
@@ -2066,15 +2058,7 @@ impl FastChecker {
         }
         let mut f = [[0.0f32; 1]; 12];
         for (k, var) in self.vars.iter().enumerate() {
-            if k == 0 {
-                for (fi, &v) in f.iter_mut().zip(var.rot.iter().chain(&var.trans)) {
-                    *fi = [v];
-                }
-            } else {
-                compose::<1>(&mut f, var);
-            }
-            let (s, c) = sin_cos_lanes::<1>(&q[k], var);
-            apply_motion::<1>(&mut f, var, &q[k], &s, &c);
+            advance_frame::<1>(&mut f, k, var, &q[k]);
             for li in self.var_links[k].clone() {
                 let link = &self.links[li];
                 if link.inner.is_empty() {
@@ -2466,6 +2450,21 @@ fn pack<const L: usize, const W: u8>(margin: &[f32; L]) -> u32 {
 }
 
 /// `f = f * pre` for a frame `[r00..r22 row-major, tx, ty, tz]`.
+/// The frame of variable `k` from that of variable `k - 1` (`f`, unused
+/// for `k = 0`) and the variable's values `q` (lanes).
+#[inline(always)]
+fn advance_frame<const L: usize>(f: &mut [[f32; L]; 12], k: usize, var: &Var, q: &[f64; 16]) {
+    if k == 0 {
+        for (fi, &v) in f.iter_mut().zip(var.rot.iter().chain(&var.trans)) {
+            *fi = [v; L];
+        }
+    } else {
+        compose::<L>(f, var);
+    }
+    let (s, c) = sin_cos_lanes::<L>(q, var);
+    apply_motion::<L>(f, var, q, &s, &c);
+}
+
 #[inline(always)]
 fn compose<const L: usize>(f: &mut [[f32; L]; 12], var: &Var) {
     let p = &var.rot;
