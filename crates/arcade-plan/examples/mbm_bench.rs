@@ -71,7 +71,9 @@ use arcade_plan::StateValidator;
 use arcade_plan::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD;
 use arcade_plan::collision::fast::{FastOptions, Kernel};
 use arcade_plan::collision::{AcmOptions, AllowedCollisionMatrix};
-use arcade_plan::planner::{Bounds, PlanError, Planner, PlannerOptions, ShortcutOptions};
+use arcade_plan::planner::{
+    Bounds, DynamicDomain, PlanError, Planner, PlannerOptions, ShortcutOptions,
+};
 use arcade_plan::world::World;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -106,6 +108,7 @@ struct Args {
     coarse_resolution: Option<f64>,
     range: Option<f64>,
     balance_trees: bool,
+    dynamic_domain: Option<DynamicDomain>,
     far_end_first: bool,
     conservatism: usize,
 }
@@ -148,6 +151,7 @@ fn parse_args() -> Result<Args, BoxError> {
         coarse_resolution: Some(DEFAULT_COARSE_RESOLUTION_RAD),
         range: None,
         balance_trees: PlannerOptions::default().balance_trees,
+        dynamic_domain: PlannerOptions::default().dynamic_domain,
         far_end_first: true,
         conservatism: 0,
     };
@@ -176,6 +180,13 @@ fn parse_args() -> Result<Args, BoxError> {
             }
             "--range" => a.range = Some(positive(&flag, value()?.parse()?)?),
             "--no-balance" => a.balance_trees = false,
+            "--no-dynamic-domain" => a.dynamic_domain = None,
+            "--dd-radius" => {
+                let radius = positive(&flag, value()?.parse()?)?;
+                let dd = a.dynamic_domain.get_or_insert_with(DynamicDomain::default);
+                dd.radius = radius;
+                dd.min_radius = dd.min_radius.min(radius);
+            }
             "--no-far-end-first" => a.far_end_first = false,
             "--conservatism" => a.conservatism = value()?.parse()?,
             "--rates" => a.rates = true,
@@ -211,7 +222,7 @@ fn parse_args() -> Result<Args, BoxError> {
                     "mbm_bench [--mbm-dir DIR] [--sets a,b] [--limit N] [--urdf FILE] [--package-dir DIR] \
                      [--srdf FILE] [--time-limit-ms MS] [--seed S] [--planning-resolution RAD] \
                      [--resolution RAD] [--validator auto|confirmed|fast|exact] [--fast-resolution RAD] \
-                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--no-balance] [--no-far-end-first] \
+                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--no-balance] [--no-dynamic-domain] [--dd-radius R] [--no-far-end-first] \
                      [--tabletop N] [--no-rates] [--conservatism N] [--json FILE]\n\
                      --planning-resolution: motion-check joint step of the confirmed/exact validator \
                      (default {DEFAULT_MOTION_RESOLUTION_RAD} rad); --resolution: joint step of the \
@@ -219,7 +230,9 @@ fn parse_args() -> Result<Args, BoxError> {
                      --coarse-resolution: motion step of the trees of lazy plans (default \
                      {DEFAULT_COARSE_RESOLUTION_RAD} rad; off: plan at the planning resolution); --range: \
                      the planner's longest extension step (default: PlannerOptions' default); --no-balance: \
-                     the trees take turns instead of the smaller one extending; --no-far-end-first: the trees' \
+                     the trees take turns instead of the smaller one extending; --no-dynamic-domain: plain \
+                     RRT-Connect sampling; --dd-radius: the dynamic-domain radius of a node whose extension \
+                     failed (default: DynamicDomain's default); --no-far-end-first: the trees' \
                      motions do not test their far end before the other points"
                 );
                 std::process::exit(0);
@@ -572,6 +585,7 @@ fn plan_one(
                 time_limit: Some(args.time_limit),
                 range: args.range.unwrap_or(PlannerOptions::default().range),
                 balance_trees: args.balance_trees,
+                dynamic_domain: args.dynamic_domain,
                 ..PlannerOptions::default()
             };
             e.insert(Planner::new(bounds, options)?)
@@ -974,6 +988,7 @@ fn run() -> Result<(), BoxError> {
             "coarse_resolution": args.coarse_resolution,
             "range": args.range.unwrap_or(PlannerOptions::default().range),
             "balance_trees": args.balance_trees,
+            "dynamic_domain": args.dynamic_domain.map(|d| json!({"radius": d.radius, "alpha": d.alpha, "min_radius": d.min_radius})),
             "far_end_first": args.far_end_first,
             "validator": args.validator,
             "seed": args.seed,

@@ -9,9 +9,9 @@ use std::time::Duration;
 use arcade_core::robot::JointLimits;
 use arcade_plan::StateValidator;
 use arcade_plan::planner::{
-    BlendOptions, Bounds, InvalidState, JointPath, PlanError, Planner, PlannerOptions,
-    ShortcutOptions, SmoothOptions, TimingLimits, parameterize_blended, parameterize_trapezoidal,
-    remove_redundant_vertices, shortcut, smooth,
+    BlendOptions, Bounds, DynamicDomain, InvalidState, JointPath, PlanError, Planner,
+    PlannerOptions, ShortcutOptions, SmoothOptions, TimingLimits, parameterize_blended,
+    parameterize_trapezoidal, remove_redundant_vertices, shortcut, smooth,
 };
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -230,6 +230,79 @@ fn narrow_passage_2d() {
         // It went through the gap.
         assert!(solution.path.waypoints().any(|q| q[1] > 0.4));
     }
+}
+
+/// Valid configurations between which no motion is valid, counting the
+/// motion checks.
+struct NoMotion {
+    motions: std::sync::atomic::AtomicUsize,
+}
+
+impl StateValidator for NoMotion {
+    fn dof(&self) -> usize {
+        2
+    }
+    fn is_valid(&self, _: &[f64]) -> bool {
+        true
+    }
+    fn is_motion_valid(&self, _: &[f64], _: &[f64]) -> bool {
+        self.motions
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        false
+    }
+}
+
+/// Motion checks of `iterations` iterations on [`NoMotion`] in the square
+/// [-1, 1]^2 from (-0.5, -0.5) to (0.5, 0.5).
+fn motions_without_any_valid(iterations: usize, dynamic_domain: Option<DynamicDomain>) -> usize {
+    let validator = NoMotion { motions: 0.into() };
+    let opts = PlannerOptions {
+        max_iterations: iterations,
+        dynamic_domain,
+        ..options(5)
+    };
+    let mut planner = Planner::new(cube(2, 1.0), opts).unwrap();
+    let err = planner
+        .plan(&[-0.5, -0.5], &[0.5, 0.5], &validator)
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            PlanError::IterationCap {
+                start_tree_nodes: 1,
+                goal_tree_nodes: 1,
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+    validator.motions.into_inner()
+}
+
+#[test]
+fn dynamic_domains_skip_samples_outside_a_failed_nodes_radius() {
+    // Every extension fails, so each tree is its root. Plain RRT-Connect
+    // checks one motion per iteration (plus the direct edge). With dynamic
+    // domains each root's first failure bounds its domain to a disc of
+    // radius 0.05 (alpha 0: it stays so), and a sample is extended only
+    // when it falls in the disc: an iteration draws up to 100 samples, so
+    // it checks a motion with probability 1 - (1 - p)^100, p = the disc's
+    // share of the square, pi 0.05^2 / 4.
+    let n = 4000;
+    assert_eq!(motions_without_any_valid(n, None), n + 1);
+    let dd = DynamicDomain {
+        radius: 0.05,
+        alpha: 0.0,
+        min_radius: 0.05,
+    };
+    let p = std::f64::consts::PI * 0.05 * 0.05 / 4.0;
+    let expected = 3.0 + (n - 2) as f64 * (1.0 - (1.0 - p).powi(100));
+    let measured = motions_without_any_valid(n, Some(dd)) as f64;
+    // Binomial with (n - 2) trials: standard deviation about 24.
+    assert!(
+        (measured - expected).abs() < 120.0,
+        "{measured} motion checks, {expected:.0} expected"
+    );
 }
 
 #[test]
@@ -466,7 +539,29 @@ fn bad_options_and_bounds_are_errors() {
         ..PlannerOptions::default()
     };
     assert!(planner.set_options(bad).is_err());
-    assert_eq!(planner.options().range, 0.5);
+    assert_eq!(planner.options().range, PlannerOptions::default().range);
+    for (radius, alpha, min_radius) in [
+        (0.0, 1e-4, 0.0),
+        (f64::NAN, 1e-4, 1.0),
+        (2.0, -0.1, 1.0),
+        (2.0, 1.0, 1.0),
+        (2.0, 1e-4, 3.0),
+        (2.0, 1e-4, 0.0),
+    ] {
+        let o = PlannerOptions {
+            dynamic_domain: Some(DynamicDomain {
+                radius,
+                alpha,
+                min_radius,
+            }),
+            ..PlannerOptions::default()
+        };
+        let err = Planner::new(cube(2, 1.0), o).unwrap_err();
+        assert!(
+            matches!(err, PlanError::InvalidOption { name, .. } if name.starts_with("dynamic_domain.")),
+            "{radius} {alpha} {min_radius}: {err:?}"
+        );
+    }
     assert!(matches!(
         Bounds::new(vec![0.0, 1.0], vec![1.0, 0.5]),
         Err(PlanError::InvalidBounds { joint: 1, .. })

@@ -47,6 +47,22 @@
 //! from 369 to 391 (bookshelves 76 to 91), the median plan from 25 to 17 ms
 //! and the 95th percentile from 331 to 158 ms; before it, the start tree of a
 //! bookshelf problem that timed out held 11 117 nodes and the goal tree 291.
+//!
+//! Samples are filtered by **dynamic domains** ([`PlannerOptions::dynamic_domain`],
+//! default on; Yershova, Jaillet, Simeon and LaValle, "Dynamic-Domain RRTs",
+//! ICRA 2005, with the adaptive radius of Jaillet et al., IROS 2005): a node
+//! whose extension failed gets a radius (2.0 by default), and a sample
+//! farther than that from its nearest node is skipped without a motion check
+//! (an iteration draws up to 100 samples until one lies within its nearest
+//! node's domain). RRT-Connect's Voronoi bias otherwise keeps steering the
+//! nodes at an obstacle's boundary, whose Voronoi cells are the largest,
+//! into the obstacle. With the range raised from 0.5 to 0.75 in the same
+//! change, on the 400 MotionBenchMaker problems with the official meshes
+//! (`scripts/bench_planning.py ... --tabletop 0`) the median plan went from
+//! 10.1 to 4.2 ms and the 95th percentile from 98 to 39 ms, all 400 solved
+//! both times; on 120 of them (`mbm_bench --limit 30`, one run per
+//! setting) ranges 0.5-1.0 and radii 1-3 gave medians of 2.9-22 ms, and
+//! range 0.75 with radius 2 solved all 120 with two seeds.
 //! Before any
 //! of this the start and goal are checked (finite, inside the bounds, valid)
 //! and the direct edge start -> goal is tried, which solves many table-top
@@ -189,7 +205,7 @@ use thiserror::Error;
 pub use bounds::Bounds;
 pub use parabolic_blend::{BlendOptions, parameterize_blended};
 pub use path::JointPath;
-pub use rrt_connect::{PlanStats, Planner, PlannerOptions, Solution};
+pub use rrt_connect::{DynamicDomain, PlanStats, Planner, PlannerOptions, Solution};
 pub use shortcut::{ShortcutOptions, SmoothOptions, remove_redundant_vertices, shortcut, smooth};
 pub use time_parameterization::{TimedPath, TimingLimits, Trajectory, parameterize_trapezoidal};
 

@@ -24,7 +24,7 @@ pub struct PlannerOptions {
     pub time_limit: Option<Duration>,
     /// Longest single extension step (Euclidean distance in joint space,
     /// radians/metres), at least 1e-4 (a connect takes distance / range
-    /// steps). Default 0.5.
+    /// steps). Default 0.75.
     pub range: f64,
     /// Seed of the sampler. Default 0.
     pub seed: u64,
@@ -41,6 +41,40 @@ pub struct PlannerOptions {
     /// turns. Default true: see the [module docs](super) for what it
     /// measured.
     pub balance_trees: bool,
+    /// Dynamic-domain sampling (Yershova et al., "Dynamic-Domain RRTs",
+    /// ICRA 2005, with the adaptive radius of Jaillet et al., IROS 2005):
+    /// a sample farther from its nearest node than that node's radius is
+    /// skipped before any motion check. `None` for plain RRT-Connect.
+    /// Default: [`DynamicDomain::default`].
+    pub dynamic_domain: Option<DynamicDomain>,
+}
+
+/// The radii of dynamic-domain sampling ([`PlannerOptions::dynamic_domain`]).
+///
+/// A node's radius starts unbounded. When an extension from it fails, it
+/// becomes [`radius`](Self::radius), or, when already bounded, shrinks by the
+/// factor `1 - alpha` (not below [`min_radius`](Self::min_radius)); when an
+/// extension from a bounded node succeeds, its radius grows by `1 + alpha`.
+/// Nodes on an obstacle's boundary thus stop drawing samples from the
+/// far side of the obstacle, where every extension fails.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DynamicDomain {
+    /// The radius a node gets at its first failed extension. Default 2.0.
+    pub radius: f64,
+    /// The relative step of the adaptive radius. Default 1e-4.
+    pub alpha: f64,
+    /// The least radius. Default 1.0.
+    pub min_radius: f64,
+}
+
+impl Default for DynamicDomain {
+    fn default() -> Self {
+        Self {
+            radius: 2.0,
+            alpha: 1e-4,
+            min_radius: 1.0,
+        }
+    }
 }
 
 impl Default for PlannerOptions {
@@ -48,12 +82,13 @@ impl Default for PlannerOptions {
         Self {
             max_iterations: 1_000_000,
             time_limit: Some(Duration::from_secs(1)),
-            range: 0.5,
+            range: 0.75,
             seed: 0,
             try_direct: true,
             bounds_tolerance: 1e-5,
             initial_tree_capacity: 4096,
             balance_trees: true,
+            dynamic_domain: Some(DynamicDomain::default()),
         }
     }
 }
@@ -74,9 +109,37 @@ impl PlannerOptions {
                 reason: "must be non-negative and finite",
             });
         }
+        if let Some(dd) = &self.dynamic_domain {
+            for (name, value, ok) in [
+                ("dynamic_domain.radius", dd.radius, dd.radius > 0.0),
+                (
+                    "dynamic_domain.alpha",
+                    dd.alpha,
+                    (0.0..1.0).contains(&dd.alpha),
+                ),
+                (
+                    "dynamic_domain.min_radius",
+                    dd.min_radius,
+                    dd.min_radius > 0.0 && dd.min_radius <= dd.radius,
+                ),
+            ] {
+                if !(value.is_finite() && ok) {
+                    return Err(PlanError::InvalidOption {
+                        name,
+                        value,
+                        reason: "radius > 0, 0 <= alpha < 1, 0 < min_radius <= radius, all finite",
+                    });
+                }
+            }
+        }
         Ok(())
     }
 }
+
+/// Samples an iteration draws at most, with dynamic domains, before one
+/// lies within the active tree's domain (the iteration ends without an
+/// extension after that many).
+const DD_TRIES: usize = 100;
 
 /// Smallest accepted [`PlannerOptions::range`].
 const MIN_RANGE: f64 = 1e-4;
@@ -118,6 +181,9 @@ struct Tree {
     /// `j` at `(b * dof + k) * NN_LANES + j`; lanes past the last node hold
     /// `+inf`, so their distance is `+inf` and never the nearest.
     blocks: Vec<f64>,
+    /// Each node's dynamic-domain radius (`+inf` until an extension from it
+    /// fails).
+    radii: Vec<f64>,
     /// Whether the scan may use AVX2 (detected once, at construction).
     avx2: bool,
 }
@@ -136,6 +202,7 @@ impl Tree {
             nodes: Vec::with_capacity(dof * capacity),
             parents: Vec::with_capacity(capacity),
             blocks: Vec::with_capacity(dof * capacity.div_ceil(NN_LANES) * NN_LANES),
+            radii: Vec::with_capacity(capacity),
             avx2: avx2_available(),
         }
     }
@@ -144,6 +211,7 @@ impl Tree {
         self.nodes.clear();
         self.parents.clear();
         self.blocks.clear();
+        self.radii.clear();
         self.add(root, ROOT);
     }
 
@@ -161,6 +229,7 @@ impl Tree {
         let i = self.parents.len();
         self.nodes.extend_from_slice(q);
         self.parents.push(parent);
+        self.radii.push(f64::INFINITY);
         let (block, lane) = (i / NN_LANES, i % NN_LANES);
         if lane == 0 {
             self.blocks
@@ -396,9 +465,6 @@ impl Planner {
                     });
                 }
             }
-            for ((s, lo), hi) in sample.iter_mut().zip(bounds.lower()).zip(bounds.upper()) {
-                *s = lo + rng.random::<f64>() * (hi - lo);
-            }
             // The smaller tree extends (balanced); equal sizes, or
             // `balance_trees` off: the trees take turns.
             let forward = if options.balance_trees && start_tree.len() != goal_tree.len() {
@@ -413,8 +479,21 @@ impl Planner {
             };
             side = if forward { Side::Goal } else { Side::Start };
 
-            // Extend the active tree one step towards the sample.
-            let Some(new) = extend(active, sample, step, range, validator) else {
+            // Extend the active tree one step towards a sample: with
+            // dynamic domains, the first of up to `DD_TRIES` samples that
+            // lies within its nearest node's domain.
+            let dd = options.dynamic_domain.as_ref();
+            let mut extension = Extension::Outside;
+            for _ in 0..if dd.is_some() { DD_TRIES } else { 1 } {
+                for ((s, lo), hi) in sample.iter_mut().zip(bounds.lower()).zip(bounds.upper()) {
+                    *s = lo + rng.random::<f64>() * (hi - lo);
+                }
+                extension = extend(active, sample, step, range, dd, validator);
+                if !matches!(extension, Extension::Outside) {
+                    break;
+                }
+            }
+            let Extension::Added(new) = extension else {
                 continue;
             };
             // Connect the other tree to the new node.
@@ -642,31 +721,58 @@ fn whole_plan(e: PlanError, t0: Instant, before: usize) -> PlanError {
     }
 }
 
+/// What [`extend`] did.
+enum Extension {
+    /// The new node's index.
+    Added(usize),
+    /// The motion was invalid (or the target is a node already).
+    Failed,
+    /// The target lies outside the nearest node's dynamic domain: nothing
+    /// was checked.
+    Outside,
+}
+
 /// Steps from `tree`'s node nearest `target` towards it by at most `range`
-/// and adds the new node if the motion is valid; returns its index.
+/// and adds the new node if the motion is valid. With `dd`, a target beyond
+/// the nearest node's radius is skipped (no motion check) and the radius
+/// adapts to the outcome ([`DynamicDomain`]).
 #[inline]
 fn extend<V: StateValidator + ?Sized>(
     tree: &mut Tree,
     target: &[f64],
     step: &mut [f64],
     range: f64,
+    dd: Option<&DynamicDomain>,
     validator: &V,
-) -> Option<usize> {
+) -> Extension {
     let (near, d2) = tree.nearest(target);
+    let radius = tree.radii[near];
+    if dd.is_some() && d2 > radius * radius {
+        return Extension::Outside;
+    }
     let from = tree.node(near);
     let q: &[f64] = if d2 <= range * range {
         if d2 == 0.0 {
-            return None;
+            return Extension::Failed;
         }
         target
     } else {
         super::interpolate(from, target, range / d2.sqrt(), step);
         step
     };
-    if validator.is_motion_valid(from, q) {
-        Some(tree.add(q, near))
+    let valid = validator.is_motion_valid(from, q);
+    if let Some(dd) = dd {
+        tree.radii[near] = match (valid, radius.is_finite()) {
+            (true, true) => radius * (1.0 + dd.alpha),
+            (true, false) => radius,
+            (false, true) => (radius * (1.0 - dd.alpha)).max(dd.min_radius),
+            (false, false) => dd.radius,
+        };
+    }
+    if valid {
+        Extension::Added(tree.add(q, near))
     } else {
-        None
+        Extension::Failed
     }
 }
 
