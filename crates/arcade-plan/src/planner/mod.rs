@@ -93,9 +93,14 @@
 //! earlier one; a test counts allocations), and [`Planner::plan_into`] writes
 //! the path into a buffer the caller reuses.
 //!
-//! **Determinism**: the sampler is a [`rand_chacha::ChaCha8Rng`] seeded from
-//! [`PlannerOptions::seed`] at the start of each plan, so the same inputs and
-//! seed give the same path on any machine and thread count. The time limit is
+//! **Determinism**: the sampler is a [`rand_xoshiro::Xoshiro256PlusPlus`]
+//! seeded from [`PlannerOptions::seed`] at the start of each plan, so the
+//! same inputs and seed give the same path on any machine and thread count
+//! (its output is specified by the algorithm, not by a `rand` version). It
+//! replaced ChaCha8 because dynamic domains draw many samples per iteration
+//! (13.8 million samples in 248 000 iterations on 120 MotionBenchMaker
+//! problems, `mbm_bench --limit 30` with the meshes), and ChaCha8 took 2.3 ns
+//! per `f64` against 1.1 ns (one loop of 5e7 draws each, same run). The time limit is
 //! the only source of non-determinism (a plan may time out on a slow machine).
 //!
 //! # Why our own planner

@@ -3,7 +3,6 @@
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 use super::{
     Bounds, InvalidState, JointPath, PlanError, check_config, check_validator_dof, distance_squared,
@@ -449,7 +448,7 @@ impl Planner {
         } = self;
         start_tree.reset(start);
         goal_tree.reset(goal);
-        let mut rng = ChaCha8Rng::seed_from_u64(options.seed);
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(options.seed);
         let range = options.range;
         let mut side = Side::Start;
 
@@ -854,7 +853,7 @@ mod tests {
 
     #[test]
     fn blocked_nearest_is_the_node_by_node_nearest_bit_for_bit() {
-        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         for dof in [1, 3, 7, 8, 9] {
             let mut tree = Tree::with_capacity(dof, 4);
             let root: Vec<f64> = (0..dof).map(|_| rng.random_range(-3.0..3.0)).collect();
