@@ -248,3 +248,13 @@ def test_generate_resolves_package_meshes_with_package_dir(cli, demo, tmp_path):
     r = run(cli, *scale_args, "--package-dir", tmp_path / "pkgs", env=env)
     assert r.returncode == 0, r.stderr
     assert any(e.get("role") == "original" for e in episodes(scaled))
+    # And so does `review`.
+    reviewed = tmp_path / "reviewed.mcap"
+    review_args = ["review", "--auto", out, "-o", reviewed]
+    r = run(cli, *review_args, env=env)
+    assert r.returncode == 2 and "package://grip_pkg/meshes/gripper.stl" in r.stderr, r.stderr
+    assert "panicked" not in r.stderr
+    assert not reviewed.exists()
+    r = run(cli, *review_args, "--package-dir", tmp_path / "pkgs", env=env)
+    assert r.returncode == 0, r.stderr
+    assert episodes(reviewed)[0]["role"] == "original"

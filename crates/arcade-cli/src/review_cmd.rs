@@ -31,6 +31,10 @@ pub struct ReviewArgs {
     /// URDF instead of the one in the candidates file.
     #[arg(long)]
     pub urdf: Option<PathBuf>,
+    /// A directory that holds ROS packages, for the URDF's `package://` mesh
+    /// URIs (repeatable; NAME=DIR maps one package; ROS_PACKAGE_PATH is searched too).
+    #[arg(long = "package-dir", value_name = "DIR|NAME=DIR")]
+    pub package_dirs: Vec<String>,
     /// Address to listen on. Only loopback addresses unless --allow-remote.
     #[arg(long, default_value = "127.0.0.1")]
     pub host: IpAddr,
@@ -83,6 +87,7 @@ impl ReviewArgs {
             demo_episode: self.episode,
             scene: self.scene.clone(),
             urdf: self.urdf.clone(),
+            load: crate::robot_cmd::load_options(&self.package_dirs),
         }
     }
 

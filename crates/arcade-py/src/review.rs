@@ -40,6 +40,8 @@ fn input(
         demo_episode: episode,
         scene,
         urdf,
+        // `package://` URIs: ROS_PACKAGE_PATH.
+        load: Default::default(),
     }
 }
 

@@ -34,7 +34,7 @@ use std::path::{Path, PathBuf};
 use arcade_core::demo::{DatasetMeta, Demonstration, EpisodeRole};
 use arcade_core::mcap_io::{DatasetWriter, read_dataset};
 use arcade_core::scene::Scene;
-use arcade_core::{KinematicChain, Robot};
+use arcade_core::{KinematicChain, LoadOptions, Robot};
 use arcade_plan::pipeline::{DemoContext, fill_key_poses, load_scene};
 use arcade_plan::review::{ReviewRules, Reviewer};
 use serde_json::{Value, json};
@@ -59,6 +59,9 @@ pub struct ReviewInput {
     pub scene: Option<String>,
     /// URDF instead of the one in the candidates file.
     pub urdf: Option<PathBuf>,
+    /// Where the `package://` mesh URIs of `urdf`, or of the file's URDF,
+    /// are looked up.
+    pub load: LoadOptions,
 }
 
 /// The decision on one candidate.
@@ -118,10 +121,15 @@ impl ReviewData {
                 format!("there are none to review in {}", path.display()),
             ));
         };
-        let context = DemoContext::from_file(path, first, input.urdf.as_deref())?;
+        let context = DemoContext::from_file_with(path, first, input.urdf.as_deref(), &input.load)?;
         let (demo, demo_origin) = match (&input.demo, original) {
             (Some(p), _) => {
-                let ctx = DemoContext::from_file(p, input.demo_episode, input.urdf.as_deref())?;
+                let ctx = DemoContext::from_file_with(
+                    p,
+                    input.demo_episode,
+                    input.urdf.as_deref(),
+                    &input.load,
+                )?;
                 if ctx.robot.name != context.robot.name {
                     return Err(invalid(
                         format!("demonstration {}", p.display()),
