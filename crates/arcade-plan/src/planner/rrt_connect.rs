@@ -12,7 +12,9 @@ use crate::validity::StateValidator;
 /// Options of [`Planner`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlannerOptions {
-    /// Most iterations (one sample, one extend, one connect each) before
+    /// Most iterations (one extend and one connect each; with
+    /// [`dynamic_domain`](Self::dynamic_domain), up to 100 samples until one
+    /// lies within its nearest node's domain, else no extend) before
     /// [`PlanError::IterationCap`]. Default 1 000 000: with
     /// [`time_limit`](Self::time_limit) at its default, the time limit is
     /// the one that binds (100 000 iterations took as little as 0.35 s on
