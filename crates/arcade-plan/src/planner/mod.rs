@@ -61,7 +61,7 @@
 //! (`scripts/bench_planning.py ... --tabletop 0`) the median plan went from
 //! 10.1 to 4.2 ms and the 95th percentile from 98 to 39 ms, all 400 solved
 //! both times; on 120 of them (`mbm_bench --limit 30`, one run per
-//! setting) ranges 0.5-1.0 and radii 1-3 gave medians of 2.9-22 ms, and
+//! setting) ranges 0.5-1.0 and radii 1-4 gave medians of 2.9-22 ms, and
 //! range 0.75 with radius 2 solved all 120 with two seeds.
 //! Before any
 //! of this the start and goal are checked (finite, inside the bounds, valid)
