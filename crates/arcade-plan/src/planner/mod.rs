@@ -59,8 +59,9 @@
 //! into the obstacle. With the range raised from 0.5 to 0.75 in the same
 //! change, on the 400 MotionBenchMaker problems with the official meshes
 //! (`scripts/bench_planning.py ... --tabletop 0`) the median plan went from
-//! 10.1 to 4.2 ms and the 95th percentile from 98 to 39 ms, all 400 solved
-//! both times; on 120 of them (`mbm_bench --limit 30`, one run per
+//! 10.1 to 3.9 ms and the 95th percentile from 98 to 56 ms with the current
+//! sampler (4.2 and 39 ms in a run with the previous one, ChaCha8), all 400
+//! solved each time; on 120 of them (`mbm_bench --limit 30`, one run per
 //! setting) ranges 0.5-1.0 and radii 1-4 gave medians of 2.9-22 ms, and
 //! range 0.75 with radius 2 solved all 120 with two seeds.
 //! Before any
