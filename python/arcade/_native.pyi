@@ -224,6 +224,7 @@ class ReviewSession:
         host: str = "127.0.0.1",
         port: int = 0,
         allow_remote: bool = False,
+        package_dirs: list[str] | None = None,
     ) -> None: ...
     @property
     def url(self) -> str: ...
@@ -245,5 +246,6 @@ def review_auto_json(
     scene: str | None = None,
     urdf: str | PathLike[str] | None = None,
     rules_json: str | None = None,
+    package_dirs: list[str] | None = None,
 ) -> str: ...
 def review_rules_json() -> str: ...

@@ -43,6 +43,7 @@ def review(
     episode: int = 0,
     scene: str | None = None,
     urdf: PathLike | None = None,
+    package_dirs: Sequence[PathLike] | None = None,
     host: str = "127.0.0.1",
     port: int = 0,
     allow_remote: bool = False,
@@ -53,7 +54,10 @@ def review(
     (``output``, ``reviewed``, ``accepted``).
 
     ``demo`` is the demonstration the candidates were generated from (default: the episode of
-    role ``original`` in ``candidates``). ``on_url`` receives the page's URL once the server
+    role ``original`` in ``candidates``). ``package_dirs`` say where the robot's ``package://``
+    meshes are: each a folder of packages (searched) or ``NAME=DIR`` (package ``NAME`` is
+    ``DIR``), as ``arcade-cli review --package-dir``; ROS_PACKAGE_PATH is searched after them.
+    ``on_url`` receives the page's URL once the server
     listens. Ctrl-C stops the server: with every candidate decided the output is written and
     returned; otherwise :class:`KeyboardInterrupt` propagates and the decisions stay saved, so
     calling again resumes.
@@ -68,6 +72,7 @@ def review(
         host=host,
         port=port,
         allow_remote=allow_remote,
+        package_dirs=_package_dirs(package_dirs),
     )
     if session.warning:
         print(session.warning, file=sys.stderr)
@@ -102,6 +107,7 @@ def auto_review(
     episode: int = 0,
     scene: str | None = None,
     urdf: PathLike | None = None,
+    package_dirs: Sequence[PathLike] | None = None,
     **rules: float,
 ) -> dict[str, Any]:
     """Reviews ``candidates`` by the rules and writes the accepted ones to ``output``.
@@ -110,6 +116,7 @@ def auto_review(
     ``clearance_margin_m=0.03``; ``position_tolerance_m`` and ``rotation_tolerance_rad`` set the
     key-pose rule). Returns the report: ``accepted``, ``reviewed``, ``rules`` (in words) and one
     ``verdicts`` entry per candidate with ``accepted``, ``reasons`` and the measured ``metrics``.
+    ``package_dirs`` as in :func:`review`.
     """
     merged = default_rules()
     key_poses = dict(merged["key_poses"])
@@ -129,8 +136,17 @@ def auto_review(
         scene=scene,
         urdf=urdf,
         rules_json=json.dumps(merged),
+        package_dirs=_package_dirs(package_dirs),
     )
     return json.loads(text)
+
+
+def _package_dirs(dirs: Sequence[PathLike] | None) -> list[str] | None:
+    if dirs is None:
+        return None
+    if isinstance(dirs, (str, bytes, os.PathLike)):
+        raise TypeError("package_dirs must be a list of folders, not one path")
+    return [os.fspath(d) for d in dirs]
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -146,6 +162,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--episode", type=int, default=0, help="episode of --demo")
     p.add_argument("--scene", help="scene file or embedded task scene name")
     p.add_argument("--urdf", help="URDF instead of the one in the candidates file")
+    p.add_argument(
+        "--package-dir",
+        action="append",
+        default=[],
+        metavar="DIR|NAME=DIR",
+        help="where package:// meshes are: a folder of packages, or one package (repeatable; "
+        "ROS_PACKAGE_PATH is searched after them)",
+    )
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (loopback)")
     p.add_argument("--port", type=int, default=0, help="port (0: any free port)")
     p.add_argument(
@@ -178,6 +202,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 episode=a.episode,
                 scene=a.scene,
                 urdf=a.urdf,
+                package_dirs=a.package_dir,
                 position_tolerance_m=a.key_pose_tolerance_m,
                 rotation_tolerance_rad=a.key_pose_tolerance_rad,
                 joint_step_ratio=a.joint_step_ratio,
@@ -204,6 +229,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 episode=a.episode,
                 scene=a.scene,
                 urdf=a.urdf,
+                package_dirs=a.package_dir,
                 host=a.host,
                 port=a.port,
                 allow_remote=a.allow_remote,

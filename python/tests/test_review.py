@@ -1,6 +1,7 @@
 """arcade.review: the browser review's server API from Python, and the rule-based reviewer."""
 
 import json
+import pathlib
 import subprocess
 import threading
 import urllib.error
@@ -10,7 +11,10 @@ import numpy as np
 import pytest
 
 import arcade
+from arcade import _native
 from arcade import review as rv
+
+ROOT = pathlib.Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -100,6 +104,89 @@ def test_arcade_review_auto_command_prints_why(files, tmp_path, capsys):
     assert lines[-1].startswith(f"wrote {out}")
     assert main(["review", str(mixed), "-o", str(out), "--auto"]) == 2
     assert "--demo" in capsys.readouterr().err
+
+
+def ascii_box_stl(size):
+    """A closed box centred on the origin, as ASCII STL text (12 facets)."""
+    h = [s / 2 for s in size]
+    corner = [(x, y, z) for x in (-h[0], h[0]) for y in (-h[1], h[1]) for z in (-h[2], h[2])]
+    # Two triangles per face, corners by their index bits (x: 4, y: 2, z: 1).
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    lines = ["solid box"]
+    for a, b, c, d in quads:
+        for tri in ((a, b, c), (a, c, d)):
+            lines += ["facet normal 0 0 0", "outer loop"]
+            lines += [f"vertex {x} {y} {z}" for x, y, z in (corner[i] for i in tri)]
+            lines += ["endloop", "endfacet"]
+    return "\n".join(lines + ["endsolid box", ""])
+
+
+def test_review_finds_package_meshes_with_package_dirs(files, cli, tmp_path, capsys, monkeypatch):
+    """Candidates whose URDF collides the gripper as a package:// mesh: without package_dirs
+    (and no ROS_PACKAGE_PATH) the review fails naming the mesh and writes nothing; with them
+    (a folder of packages, or NAME=DIR) it works, from Python and from `arcade review`."""
+    demo, _ = files
+    urdf = (ROOT / "crates/arcade-core/assets/fetch.urdf").read_text()
+    box = '<geometry><box size="0.124 0.1282 0.0816"/></geometry>\n    </collision>'
+    assert urdf.count(box) == 1
+    uri = "package://grip_pkg/meshes/gripper.stl"
+    mesh_urdf = tmp_path / "fetch_mesh.urdf"
+    mesh_urdf.write_text(
+        urdf.replace(box, f'<geometry><mesh filename="{uri}"/></geometry>\n    </collision>')
+    )
+    pkgs = tmp_path / "pkgs"
+    (pkgs / "grip_pkg/meshes").mkdir(parents=True)
+    (pkgs / "grip_pkg/meshes/gripper.stl").write_text(ascii_box_stl((0.124, 0.1282, 0.0816)))
+    cands = tmp_path / "mesh_candidates.mcap"
+    subprocess.run(
+        [
+            cli,
+            "generate",
+            demo,
+            "-n",
+            "2",
+            "--seed",
+            "5",
+            "--urdf",
+            mesh_urdf,
+            "--package-dir",
+            pkgs,
+            "-o",
+            cands,
+        ],
+        check=True,
+        capture_output=True,
+    )
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    out = tmp_path / "auto.mcap"
+    with pytest.raises(arcade.ArcadeError, match=uri):
+        rv.auto_review(cands, out, demo)
+    assert not out.exists()
+    # The browser review opens without the mesh, but its rule-based check cannot run.
+    blind = _native.ReviewSession(cands, tmp_path / "browser.mcap", demo=demo)
+    assert any(uri in n for n in blind.notes), blind.notes
+
+    report = rv.auto_review(cands, out, demo, package_dirs=[pkgs])
+    assert report["reviewed"] == 2
+    assert arcade.load_dataset(out).episodes[0].meta["role"] == "original"
+    named = rv.auto_review(
+        cands, tmp_path / "named.mcap", demo, package_dirs=[f"grip_pkg={pkgs / 'grip_pkg'}"]
+    )
+    assert [v["verdict"] for v in named["verdicts"]] == [v["verdict"] for v in report["verdicts"]]
+    with pytest.raises(TypeError, match="list of folders"):
+        rv.auto_review(cands, out, demo, package_dirs=str(pkgs))
+    session = _native.ReviewSession(
+        cands, tmp_path / "browser2.mcap", demo=demo, package_dirs=[str(pkgs)]
+    )
+    assert session.counts() == (2, 0, 0)
+    assert not any(uri in n for n in session.notes), session.notes
+
+    from arcade.cli import main
+
+    cmd = ["review", str(cands), "--demo", str(demo), "-o", str(tmp_path / "cmd.mcap"), "--auto"]
+    assert main(cmd) == 2
+    assert uri in capsys.readouterr().err
+    assert main([*cmd, "--package-dir", str(pkgs)]) == 0
 
 
 def request(url, body=None, ctype="application/json"):

@@ -60,13 +60,9 @@ fn finite_or_null(v: f64) -> Value {
 /// The load options of `--package-dir` values (`DIR` or `NAME=DIR`;
 /// `ROS_PACKAGE_PATH` is searched after them).
 pub fn load_options(package_dirs: &[String]) -> LoadOptions {
-    let mut packages = PackageResolver::new();
-    for d in package_dirs {
-        packages = match d.split_once('=') {
-            Some((name, dir)) => packages.with_package(name, dir),
-            None => packages.with_search_dir(d),
-        };
-    }
+    let packages = package_dirs
+        .iter()
+        .fold(PackageResolver::new(), |p, d| p.with_entry(d));
     LoadOptions { packages }
 }
 

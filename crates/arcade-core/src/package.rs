@@ -40,6 +40,18 @@ impl PackageResolver {
         self
     }
 
+    /// Adds one command-line style entry: `NAME=DIR` maps package `NAME` to
+    /// `DIR` ([`with_package`](Self::with_package)); anything else is a
+    /// directory to search ([`with_search_dir`](Self::with_search_dir)).
+    /// This is the grammar of `arcade-cli`'s `--package-dir` and of the Python
+    /// review's `package_dirs`.
+    pub fn with_entry(self, entry: &str) -> Self {
+        match entry.split_once('=') {
+            Some((name, dir)) => self.with_package(name, dir),
+            None => self.with_search_dir(entry),
+        }
+    }
+
     /// Does not read `ROS_PACKAGE_PATH`.
     pub fn ignore_env(mut self) -> Self {
         self.ignore_env = true;
@@ -158,6 +170,16 @@ mod tests {
             .ignore_env()
             .with_search_dir(tmp.join("ws"));
         assert_eq!(nested.resolve(uri, None).ok(), Some(expected.clone()));
+
+        // Command-line entries: NAME=DIR names a package, a plain DIR is searched.
+        let named = format!("my_robot={}", tmp.join("ws/src/my_robot").display());
+        for entry in [named, tmp.join("ws").display().to_string()] {
+            let r = PackageResolver::new().ignore_env().with_entry(&entry);
+            assert_eq!(r.resolve(uri, None).ok(), Some(expected.clone()), "{entry}");
+        }
+        let wrong = format!("other={}", tmp.join("ws/src/my_robot").display());
+        let r = PackageResolver::new().ignore_env().with_entry(&wrong);
+        assert!(r.resolve(uri, None).is_err());
 
         let none = PackageResolver::new().ignore_env();
         let err = none

@@ -7,6 +7,8 @@ use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
+use arcade_core::LoadOptions;
+use arcade_core::package::PackageResolver;
 use arcade_plan::review::ReviewRules;
 use arcade_serve::review::{Review, ReviewInput, ReviewServer, ServeOutcome, auto_review};
 use pyo3::prelude::*;
@@ -27,12 +29,23 @@ fn serve_error(e: arcade_serve::Error) -> PyErr {
     }
 }
 
+/// Where `package://` URIs resolve: each of `package_dirs` is `DIR` (a
+/// folder of packages, searched) or `NAME=DIR` (package `NAME` is `DIR`), as
+/// `arcade-cli`'s `--package-dir`; ROS_PACKAGE_PATH is searched after them.
+fn load_options(package_dirs: Vec<String>) -> LoadOptions {
+    let packages = package_dirs
+        .iter()
+        .fold(PackageResolver::new(), |p, d| p.with_entry(d));
+    LoadOptions { packages }
+}
+
 fn input(
     candidates: PathBuf,
     demo: Option<PathBuf>,
     episode: usize,
     scene: Option<String>,
     urdf: Option<PathBuf>,
+    package_dirs: Option<Vec<String>>,
 ) -> ReviewInput {
     ReviewInput {
         candidates,
@@ -40,8 +53,7 @@ fn input(
         demo_episode: episode,
         scene,
         urdf,
-        // `package://` URIs: ROS_PACKAGE_PATH.
-        load: Default::default(),
+        load: load_options(package_dirs.unwrap_or_default()),
     }
 }
 
@@ -56,7 +68,7 @@ pub struct ReviewSession {
 #[pymethods]
 impl ReviewSession {
     #[new]
-    #[pyo3(signature = (candidates, output, demo = None, episode = 0, scene = None, urdf = None, host = "127.0.0.1".to_owned(), port = 0, allow_remote = false))]
+    #[pyo3(signature = (candidates, output, demo = None, episode = 0, scene = None, urdf = None, host = "127.0.0.1".to_owned(), port = 0, allow_remote = false, package_dirs = None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -69,12 +81,14 @@ impl ReviewSession {
         host: String,
         port: u16,
         allow_remote: bool,
+        package_dirs: Option<Vec<String>>,
     ) -> PyResult<Self> {
         let ip: IpAddr = host
             .parse()
             .map_err(|_| InputError::new_err(format!("host '{host}' is not an IP address")))?;
         py.detach(|| {
-            let review = Review::open(&input(candidates, demo, episode, scene, urdf), &output)?;
+            let input = input(candidates, demo, episode, scene, urdf, package_dirs);
+            let review = Review::open(&input, &output)?;
             let server = ReviewServer::bind(ip, port, allow_remote)?;
             Ok(Self { review, server })
         })
@@ -142,7 +156,7 @@ impl ReviewSession {
 /// serde form of `ReviewRules` (missing fields at their defaults). Returns
 /// the report as JSON.
 #[pyfunction]
-#[pyo3(signature = (candidates, output, demo = None, episode = 0, scene = None, urdf = None, rules_json = None))]
+#[pyo3(signature = (candidates, output, demo = None, episode = 0, scene = None, urdf = None, rules_json = None, package_dirs = None))]
 #[allow(clippy::too_many_arguments)]
 fn review_auto_json(
     py: Python<'_>,
@@ -153,6 +167,7 @@ fn review_auto_json(
     scene: Option<String>,
     urdf: Option<PathBuf>,
     rules_json: Option<String>,
+    package_dirs: Option<Vec<String>>,
 ) -> PyResult<String> {
     let rules: ReviewRules = match rules_json {
         Some(text) => serde_json::from_str(&text)
@@ -161,7 +176,7 @@ fn review_auto_json(
     };
     py.detach(|| {
         let report = auto_review(
-            &input(candidates, demo, episode, scene, urdf),
+            &input(candidates, demo, episode, scene, urdf, package_dirs),
             &rules,
             &output,
         )?;
