@@ -48,18 +48,23 @@
 //!   Fixed links against the scene are checked once, at construction
 //!   ([`FastChecker::fixed_collisions`]); a collision there makes every
 //!   configuration invalid.
-//! - **Rigid groups with meshes as distance fields** (`collision::sdf`): the
-//!   fixed links, and the links of each variable (Fetch's torso with its
-//!   held head), face a link of a later variable as one grid of lower
-//!   bounds on the distance to their exact geometry (the shapes the exact
-//!   checker tests, in the group's frame), when the group has a mesh:
+//! - **Rigid groups as distance fields** (`collision::sdf`): the links of
+//!   each variable (Fetch's torso with its held head), and the fixed links
+//!   when they have a mesh, face a link of a later variable as one grid of
+//!   lower bounds on the distance to their exact geometry (the shapes the
+//!   exact checker tests, in the group's frame):
 //!   the moving link's bound, super-clusters and clusters are each one lookup
 //!   in the field's coarse level (cache-resident), clusters then one in the
 //!   fine level, and spheres one each; the group's side has no sphere
 //!   overshoot at all. The group holds the
 //!   links not allowed to touch the moving link (one field per distinct
-//!   set, cached per process). Groups of primitives only keep the exact
-//!   primitives (fixed links) or sphere pairs (moving ones).
+//!   set, cached per process). Fixed links of primitives only stay exact
+//!   primitives (above). A moving group of primitives (the embedded Fetch's
+//!   torso) used to face later links as sphere pairs, up to 64 per pair of
+//!   clusters: its field took the fast checker from 0.22 to 1.33 M
+//!   configurations per second on a bookshelf with `arm_with_torso`, and
+//!   the MBM median of 120 problems from 9.5 to 6.8 ms (`mbm_bench --limit
+//!   30 --tabletop 0`, same iterations).
 //! - **Pairs for the exact checker**: `FastChecker::flagged_pairs` lists
 //!   the pairs (moving link and scene object, fixed link, a group's links, or
 //!   another moving link) that the spheres flag at a configuration; the
@@ -1052,8 +1057,9 @@ impl FastChecker {
         let mut sdf_index: std::collections::HashMap<(u64, Option<usize>, Vec<usize>), usize> =
             std::collections::HashMap::new();
         let mut links: Vec<MovingLink> = Vec::with_capacity(order.len());
-        // Rigid groups with mesh geometry: per link, its shapes in the group's frame
-        // (as the exact checker builds them), on one grid per group (see `super::sdf`).
+        // Rigid groups (moving ones; the fixed one with mesh geometry): per link, its
+        // shapes in the group's frame (as the exact checker builds them), on one grid
+        // per group (see `super::sdf`).
         let mut rigid: std::collections::HashMap<Option<usize>, GroupFields> =
             std::collections::HashMap::new();
         for group in std::iter::once(None).chain((0..dof).map(Some)) {
@@ -1066,7 +1072,9 @@ impl FastChecker {
                     .iter()
                     .any(|s| matches!(s.geometry, Geometry::Mesh { .. }))
             });
-            if !has_mesh {
+            // Fixed primitives stay exact obstacles (below); a moving group
+            // gets its field whatever its geometry.
+            if !has_mesh && group.is_none() {
                 continue;
             }
             let group_from_base = match group {
@@ -1171,7 +1179,7 @@ impl FastChecker {
                         .iter()
                         .any(|s| matches!(s.geometry, Geometry::Mesh { .. }))
                 });
-                if !has_mesh {
+                if !has_mesh && group.is_none() {
                     continue;
                 }
                 let Some(gf) = rigid.get(&group) else {
@@ -2806,6 +2814,41 @@ fn pair_test<const L: usize, const W: u8>(a: [&[f32; L]; 3], b: [&[f32; L]; 3], 
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+
+    /// The embedded Fetch's torso (primitives only) moves with the first
+    /// variable of `arm_with_torso`: the arm's links face it as distance
+    /// fields (in the torso's frame), never as sphere pairs.
+    #[test]
+    fn a_moving_group_of_primitives_is_a_distance_field() {
+        let robot = arcade_core::fetch::fetch().unwrap();
+        let chain = arcade_core::group::load_group(
+            &robot,
+            "arm_with_torso",
+            None,
+            &std::collections::HashMap::new(),
+        )
+        .unwrap();
+        let world = crate::world::World::new(&robot, &chain, &Scene::default(), None).unwrap();
+        let fast = &world.fast;
+        let torso = robot.link_index("torso_lift_link").unwrap();
+        let torso_field = |fi: &u32| {
+            fast.sdfs
+                .get(*fi as usize)
+                .is_some_and(|o| o.frame == Some(0) && o.members.contains(&Other::Link(torso)))
+        };
+        let mut facing = 0;
+        for link in &fast.links {
+            assert!(
+                link.partners
+                    .iter()
+                    .all(|&p| fast.links[p as usize].link != torso),
+                "{} tests the torso's spheres",
+                link.name
+            );
+            facing += usize::from(link.sdfs.iter().any(torso_field));
+        }
+        assert!(facing >= 5, "{facing} links face the torso's field");
+    }
 
     /// A pair the inscribed spheres prove in contact (no visit needed) is in
     /// contact for the exact checker too, and most configurations in contact
