@@ -2575,12 +2575,17 @@ fn apply_motion<const L: usize>(
                 _ => (0, 1),
             };
             for i in 0..3 {
+                // Both columns copied out first: with `a` and `b` known only
+                // at run time, updating them in place kept the compiler from
+                // vectorising the lanes.
+                let (ca, cb) = (f[3 * i + a], f[3 * i + b]);
+                let (mut na, mut nb) = ([0.0f32; L], [0.0f32; L]);
                 for l in 0..L {
-                    let ca = f[3 * i + a][l];
-                    let cb = f[3 * i + b][l];
-                    f[3 * i + a][l] = ca * c[l] + cb * s[l];
-                    f[3 * i + b][l] = cb * c[l] - ca * s[l];
+                    na[l] = ca[l] * c[l] + cb[l] * s[l];
+                    nb[l] = cb[l] * c[l] - ca[l] * s[l];
                 }
+                f[3 * i + a] = na;
+                f[3 * i + b] = nb;
             }
         }
         Motion::Axis(u) => {
@@ -2711,13 +2716,12 @@ fn sph_lanes<const L: usize>(
     m
 }
 
-/// `acc = min(acc, t)` lane by lane.
+/// `acc = min(acc, t)` lane by lane (a select, which the compiler turns into
+/// one vector minimum; a conditional store per lane stayed scalar).
 #[inline(always)]
 fn min_lanes<const L: usize>(acc: &mut [f32; L], t: &[f32; L]) {
     for l in 0..L {
-        if t[l] < acc[l] {
-            acc[l] = t[l];
-        }
+        acc[l] = if t[l] < acc[l] { t[l] } else { acc[l] };
     }
 }
 

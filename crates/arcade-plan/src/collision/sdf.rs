@@ -40,7 +40,12 @@
 //! ([`Sdf::coarse_bounds`]). Lookups find the nearest point by truncation
 //! of a clamped non-negative value (`floor` is a library call on the
 //! baseline x86-64 target): 1.3-1.5x the fast checker's rate on Fetch's
-//! official meshes.
+//! official meshes. The clamp is a `max` and a `min` and the truncation an
+//! unchecked conversion of a value known to be in range: with `f32::clamp`
+//! and a saturating `as i32` the compiler did both lane by lane (a scalar
+//! conversion and compares per lane), and a 16-lane fine lookup took 50 ns
+//! under AVX-512 and 29 ns per 8 lanes under AVX2 against 13 and 12 ns now
+//! (a throwaway micro-benchmark on a 591 KB field, alternating builds).
 //!
 //! Building: grid points are filled in blocks of 4 x 4 x 4; parry is asked
 //! at a block's centre `c`, and where that distance exceeds the block's
@@ -352,7 +357,14 @@ impl Sdf {
                 box2[l] += out * out;
                 // The nearest grid point (any grid point gives a lower bound),
                 // within the grid: truncating a non-negative value floors it.
-                let i = ((v - o) * inv + 0.5).clamp(0.0, top[k]) as i32;
+                // `max` then `min` (not `clamp`, and no saturating cast) so
+                // that the lanes stay in vector registers: `f32::max` returns
+                // 0 for NaN, so the value is in `[0, top]`.
+                let t = ((v - o) * inv + 0.5).max(0.0).min(top[k]);
+                // SAFETY: `t` is finite and in `[0, top]`, `top` at most the
+                // grid's point count per axis (below 40 million) plus a half:
+                // it fits an `i32`.
+                let i = unsafe { t.to_int_unchecked::<i32>() };
                 let g = o + i as f32 * step;
                 e2[l] += (v - g) * (v - g);
                 let (bi, wi) = if COARSE { (i, 0) } else { (i >> 2, i & 3) };
