@@ -232,10 +232,10 @@ fn narrow_passage_2d() {
     }
 }
 
-/// Valid configurations between which no motion is valid, counting the
-/// motion checks.
+/// Valid configurations between which no motion is valid, recording each
+/// motion checked (its two ends).
 struct NoMotion {
-    motions: std::sync::atomic::AtomicUsize,
+    motions: std::sync::Mutex<Vec<[f64; 4]>>,
 }
 
 impl StateValidator for NoMotion {
@@ -245,17 +245,23 @@ impl StateValidator for NoMotion {
     fn is_valid(&self, _: &[f64]) -> bool {
         true
     }
-    fn is_motion_valid(&self, _: &[f64], _: &[f64]) -> bool {
-        self.motions
-            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        if let Ok(mut m) = self.motions.lock() {
+            m.push([a[0], a[1], b[0], b[1]]);
+        }
         false
     }
 }
 
-/// Motion checks of `iterations` iterations on [`NoMotion`] in the square
-/// [-1, 1]^2 from (-0.5, -0.5) to (0.5, 0.5).
-fn motions_without_any_valid(iterations: usize, dynamic_domain: Option<DynamicDomain>) -> usize {
-    let validator = NoMotion { motions: 0.into() };
+/// The motions checked in `iterations` iterations on [`NoMotion`] in the
+/// square [-1, 1]^2 from (-0.5, -0.5) to (0.5, 0.5).
+fn motions_without_any_valid(
+    iterations: usize,
+    dynamic_domain: Option<DynamicDomain>,
+) -> Vec<[f64; 4]> {
+    let validator = NoMotion {
+        motions: Vec::new().into(),
+    };
     let opts = PlannerOptions {
         max_iterations: iterations,
         dynamic_domain,
@@ -276,33 +282,58 @@ fn motions_without_any_valid(iterations: usize, dynamic_domain: Option<DynamicDo
         ),
         "{err:?}"
     );
-    validator.motions.into_inner()
+    validator.motions.into_inner().unwrap()
 }
 
 #[test]
 fn dynamic_domains_skip_samples_outside_a_failed_nodes_radius() {
     // Every extension fails, so each tree is its root. Plain RRT-Connect
-    // checks one motion per iteration (plus the direct edge). With dynamic
-    // domains each root's first failure bounds its domain to a disc of
-    // radius 0.05 (alpha 0: it stays so), and a sample is extended only
-    // when it falls in the disc: an iteration draws up to 100 samples, so
-    // it checks a motion with probability 1 - (1 - p)^100, p = the disc's
-    // share of the square, pi 0.05^2 / 4.
+    // checks one motion per iteration (plus the direct edge), towards
+    // samples anywhere in the square. With dynamic domains each root's first
+    // failure bounds its domain to a disc of radius 0.05 (alpha 0: it stays
+    // so), and after it a motion is only checked towards a sample within the
+    // disc; its samples are then drawn in the disc's bounding square, where
+    // the disc's share is pi / 4, so nearly every iteration finds one within
+    // its 100 tries.
     let n = 4000;
-    assert_eq!(motions_without_any_valid(n, None), n + 1);
+    let length = |m: &[f64; 4]| (m[2] - m[0]).hypot(m[3] - m[1]);
+    let plain = motions_without_any_valid(n, None);
+    assert_eq!(plain.len(), n + 1);
+    assert!(plain.iter().filter(|m| length(m) > 0.05).count() > n * 9 / 10);
+    let r = 0.05;
     let dd = DynamicDomain {
-        radius: 0.05,
+        radius: r,
         alpha: 0.0,
-        min_radius: 0.05,
+        min_radius: r,
     };
-    let p = std::f64::consts::PI * 0.05 * 0.05 / 4.0;
+    let motions = motions_without_any_valid(n, Some(dd));
+    // The direct edge and each root's first extension are the only longer
+    // motions.
+    let long = motions.iter().filter(|m| length(m) > r).count();
+    assert!(long <= 3, "{long} motions longer than the radius");
+    let p = std::f64::consts::PI / 4.0;
     let expected = 3.0 + (n - 2) as f64 * (1.0 - (1.0 - p).powi(100));
-    let measured = motions_without_any_valid(n, Some(dd)) as f64;
-    // Binomial with (n - 2) trials: standard deviation about 24.
     assert!(
-        (measured - expected).abs() < 120.0,
-        "{measured} motion checks, {expected:.0} expected"
+        (motions.len() as f64 - expected).abs() < 2.0,
+        "{} motion checks, {expected:.0} expected",
+        motions.len()
     );
+    // The targets are uniform within the disc, as uniform samples of the
+    // whole square that land in it are: a mean distance of 2r/3 (standard
+    // deviation r / sqrt(18) per motion, 2e-4 for the mean of 4000) and a
+    // mean offset of zero along each axis (r / 2 per motion: 4e-4).
+    let inner: Vec<&[f64; 4]> = motions.iter().filter(|m| length(m) <= r).collect();
+    let count = inner.len() as f64;
+    assert!(count > (n - 10) as f64);
+    let mean = inner.iter().map(|m| length(m)).sum::<f64>() / count;
+    assert!((mean - 2.0 * r / 3.0).abs() < 1e-3, "mean distance {mean}");
+    for axis in 0..2 {
+        let offset = inner.iter().map(|m| m[axis + 2] - m[axis]).sum::<f64>() / count;
+        assert!(
+            offset.abs() < 2e-3,
+            "mean offset {offset} along axis {axis}"
+        );
+    }
 }
 
 #[test]

@@ -54,7 +54,24 @@
 //! whose extension failed gets a radius (2.0 by default), and a sample
 //! farther than that from its nearest node is skipped without a motion check
 //! (an iteration draws up to 100 samples until one lies within its nearest
-//! node's domain). RRT-Connect's Voronoi bias otherwise keeps steering the
+//! node's domain). Once every node of the extending tree has a radius, its
+//! samples are drawn in the nodes' bounding box grown by the largest radius
+//! on every side (within the bounds): every domain lies in that box, so the
+//! accepted samples are the same uniform distribution over the domains that
+//! uniform samples within the bounds would give, in fewer draws. Trapped
+//! trees are where this counts: on 120 MotionBenchMaker problems with the
+//! official meshes (`mbm_bench --limit 30`), 99% of the 13.8 million samples
+//! drawn within the bounds were rejected, by trees of 5.4 nodes on average,
+//! and drawing and rejecting them was about 40% of the planning time. With
+//! the box, 3.1 million samples were drawn (5.5% accepted: in 8 dimensions
+//! a ball fills 1.6% of its bounding cube, so a box cannot do much better),
+//! the iterations went from 247 748 to 182 347 (fewer end with 100 rejected
+//! samples) and, in two alternating runs of the two builds, the summed plan
+//! time from 1195 / 1216 ms to 800 / 790 ms, the geometric mean from 3.86 /
+//! 4.05 ms to 3.17 / 3.13 ms, all 120 solved; on the embedded Fetch
+//! (`mbm_bench --limit 30`), 2592 / 2200 ms to 1658 / 1654 ms, 89 to 90 of
+//! the 120 solved.
+//! RRT-Connect's Voronoi bias otherwise keeps steering the
 //! nodes at an obstacle's boundary, whose Voronoi cells are the largest,
 //! into the obstacle. With the range raised from 0.5 to 0.75 in the same
 //! change, on the 400 MotionBenchMaker problems with the official meshes

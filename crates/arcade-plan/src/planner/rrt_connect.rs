@@ -14,7 +14,8 @@ use crate::validity::StateValidator;
 pub struct PlannerOptions {
     /// Most iterations (one extend and one connect each; with
     /// [`dynamic_domain`](Self::dynamic_domain), up to 100 samples until one
-    /// lies within its nearest node's domain, else no extend) before
+    /// lies within its nearest node's domain, else no extend; see the
+    /// [module docs](super)) before
     /// [`PlanError::IterationCap`]. Default 1 000 000: with
     /// [`time_limit`](Self::time_limit) at its default, the time limit is
     /// the one that binds (100 000 iterations took as little as 0.35 s on
@@ -185,6 +186,14 @@ struct Tree {
     /// Each node's dynamic-domain radius (`+inf` until an extension from it
     /// fails).
     radii: Vec<f64>,
+    /// Nodes whose radius is still `+inf`.
+    unbounded: usize,
+    /// The largest finite radius any node has had since the last reset (at
+    /// least every current finite radius).
+    radius_max: f64,
+    /// The least and greatest coordinate of the nodes, joint by joint.
+    low: Vec<f64>,
+    high: Vec<f64>,
     /// Whether the scan may use AVX2 (detected once, at construction).
     avx2: bool,
 }
@@ -204,6 +213,10 @@ impl Tree {
             parents: Vec::with_capacity(capacity),
             blocks: Vec::with_capacity(dof * capacity.div_ceil(NN_LANES) * NN_LANES),
             radii: Vec::with_capacity(capacity),
+            unbounded: 0,
+            radius_max: 0.0,
+            low: vec![f64::INFINITY; dof],
+            high: vec![f64::NEG_INFINITY; dof],
             avx2: avx2_available(),
         }
     }
@@ -213,6 +226,10 @@ impl Tree {
         self.parents.clear();
         self.blocks.clear();
         self.radii.clear();
+        self.unbounded = 0;
+        self.radius_max = 0.0;
+        self.low.fill(f64::INFINITY);
+        self.high.fill(f64::NEG_INFINITY);
         self.add(root, ROOT);
     }
 
@@ -231,6 +248,11 @@ impl Tree {
         self.nodes.extend_from_slice(q);
         self.parents.push(parent);
         self.radii.push(f64::INFINITY);
+        self.unbounded += 1;
+        for ((low, high), &x) in self.low.iter_mut().zip(&mut self.high).zip(q) {
+            *low = low.min(x);
+            *high = high.max(x);
+        }
         let (block, lane) = (i / NN_LANES, i % NN_LANES);
         if lane == 0 {
             self.blocks
@@ -241,6 +263,38 @@ impl Tree {
             self.blocks[base + k * NN_LANES] = x;
         }
         i
+    }
+
+    /// Sets node `i`'s dynamic-domain radius (finite: a radius never becomes
+    /// `+inf` again).
+    #[inline]
+    fn set_radius(&mut self, i: usize, radius: f64) {
+        if self.radii[i].is_infinite() {
+            self.unbounded -= 1;
+        }
+        self.radii[i] = radius;
+        self.radius_max = self.radius_max.max(radius);
+    }
+
+    /// The box that dynamic-domain samples are drawn in: `lower..upper`
+    /// while a node's radius is unbounded; once every radius is finite, its
+    /// intersection with the nodes' bounding box grown by the largest radius
+    /// on every side. Every point within some node's radius of that node
+    /// lies in it, so a sample outside it lies in no node's domain and is
+    /// rejected whatever its nearest node: drawing uniformly in the smaller
+    /// box and rejecting as before accepts the same samples with the same
+    /// (uniform) distribution, in fewer draws. See the [module docs](super).
+    fn domain_box(&self, lower: &[f64], upper: &[f64], box_low: &mut [f64], box_high: &mut [f64]) {
+        box_low.copy_from_slice(lower);
+        box_high.copy_from_slice(upper);
+        if self.unbounded > 0 {
+            return;
+        }
+        let r = self.radius_max;
+        for (k, (bl, bh)) in box_low.iter_mut().zip(box_high.iter_mut()).enumerate() {
+            *bl = bl.max(self.low[k] - r);
+            *bh = bh.min(self.high[k] + r).max(*bl);
+        }
     }
 
     /// Index of and squared distance to the node nearest `q`: a linear scan,
@@ -330,6 +384,10 @@ pub struct Planner {
     goal_tree: Tree,
     sample: Vec<f64>,
     step: Vec<f64>,
+    /// The box of the active tree's dynamic-domain samples
+    /// ([`Tree::domain_box`]).
+    box_low: Vec<f64>,
+    box_high: Vec<f64>,
 }
 
 impl Planner {
@@ -346,6 +404,8 @@ impl Planner {
             goal_tree: Tree::with_capacity(dof, cap),
             sample: vec![0.0; dof],
             step: vec![0.0; dof],
+            box_low: vec![0.0; dof],
+            box_high: vec![0.0; dof],
             bounds,
             options,
         })
@@ -447,6 +507,8 @@ impl Planner {
             goal_tree,
             sample,
             step,
+            box_low,
+            box_high,
         } = self;
         start_tree.reset(start);
         goal_tree.reset(goal);
@@ -481,12 +543,19 @@ impl Planner {
             side = if forward { Side::Goal } else { Side::Start };
 
             // Extend the active tree one step towards a sample: with
-            // dynamic domains, the first of up to `DD_TRIES` samples that
-            // lies within its nearest node's domain.
+            // dynamic domains, the first of up to `DD_TRIES` samples, drawn
+            // in the tree's domain box, that lies within its nearest node's
+            // domain.
             let dd = options.dynamic_domain.as_ref();
             let mut extension = Extension::Outside;
+            if dd.is_some() {
+                active.domain_box(bounds.lower(), bounds.upper(), box_low, box_high);
+            } else {
+                box_low.copy_from_slice(bounds.lower());
+                box_high.copy_from_slice(bounds.upper());
+            }
             for _ in 0..if dd.is_some() { DD_TRIES } else { 1 } {
-                for ((s, lo), hi) in sample.iter_mut().zip(bounds.lower()).zip(bounds.upper()) {
+                for ((s, lo), hi) in sample.iter_mut().zip(&*box_low).zip(&*box_high) {
                     *s = lo + rng.random::<f64>() * (hi - lo);
                 }
                 extension = extend(active, sample, step, range, dd, validator);
@@ -763,12 +832,12 @@ fn extend<V: StateValidator + ?Sized>(
     };
     let valid = validator.is_motion_valid(from, q);
     if let Some(dd) = dd {
-        tree.radii[near] = match (valid, radius.is_finite()) {
-            (true, true) => radius * (1.0 + dd.alpha),
-            (true, false) => radius,
-            (false, true) => (radius * (1.0 - dd.alpha)).max(dd.min_radius),
-            (false, false) => dd.radius,
-        };
+        match (valid, radius.is_finite()) {
+            (true, true) => tree.set_radius(near, radius * (1.0 + dd.alpha)),
+            (true, false) => {}
+            (false, true) => tree.set_radius(near, (radius * (1.0 - dd.alpha)).max(dd.min_radius)),
+            (false, false) => tree.set_radius(near, dd.radius),
+        }
     }
     if valid {
         Extension::Added(tree.add(q, near))
@@ -851,6 +920,67 @@ mod tests {
             }
         }
         best
+    }
+
+    #[test]
+    fn the_domain_box_holds_every_domain_and_is_the_bounds_while_a_radius_is_unbounded() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (lower, upper) = (vec![-3.0, -0.5, 0.0], vec![3.0, 0.5, 0.4]);
+        let (mut low, mut high) = (vec![0.0; 3], vec![0.0; 3]);
+        let mut tree = Tree::with_capacity(3, 4);
+        tree.reset(&[0.0, 0.0, 0.2]);
+        for n in 1..40 {
+            // A tree around its root, as a trapped tree is.
+            let q: Vec<f64> = [0.0, 0.0, 0.2]
+                .iter()
+                .map(|x| x + rng.random_range(-0.3..0.3))
+                .collect();
+            tree.add(&q, n - 1);
+            tree.domain_box(&lower, &upper, &mut low, &mut high);
+            // A node whose radius is still unbounded: the whole bounds.
+            assert_eq!((&low, &high), (&lower, &upper));
+        }
+        // Bound every radius, as failed extensions do, then grow and shrink
+        // some of them.
+        for i in 0..tree.len() {
+            tree.set_radius(i, rng.random_range(0.05..0.3));
+            if i + 1 < tree.len() {
+                tree.domain_box(&lower, &upper, &mut low, &mut high);
+                assert_eq!(
+                    (&low, &high),
+                    (&lower, &upper),
+                    "{} unbounded",
+                    tree.unbounded
+                );
+            }
+        }
+        for _ in 0..100 {
+            let i = rng.random_range(0..tree.len());
+            let r = tree.radii[i] * rng.random_range(0.9..1.1);
+            tree.set_radius(i, r);
+        }
+        tree.domain_box(&lower, &upper, &mut low, &mut high);
+        assert!(
+            (0..3).any(|k| low[k] > lower[k] || high[k] < upper[k]),
+            "the box shrank"
+        );
+        // Points of each node's domain: inside the box, or outside the bounds.
+        for i in 0..tree.len() {
+            let (node, r) = (tree.node(i).to_vec(), tree.radii[i]);
+            for _ in 0..200 {
+                let dir: Vec<f64> = (0..3).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let norm = dir.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-12);
+                let t = r * rng.random_range(0.0..=1.0) / norm;
+                let p: Vec<f64> = node.iter().zip(&dir).map(|(x, d)| x + t * d).collect();
+                assert!(distance_squared(&p, &node) <= r * r * (1.0 + 1e-12));
+                let in_bounds = (0..3).all(|k| (lower[k]..=upper[k]).contains(&p[k]));
+                let in_box = (0..3).all(|k| (low[k]..=high[k]).contains(&p[k]));
+                assert!(
+                    in_box || !in_bounds,
+                    "node {i}, point {p:?}, box {low:?}..{high:?}"
+                );
+            }
+        }
     }
 
     #[test]
