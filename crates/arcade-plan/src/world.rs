@@ -272,8 +272,17 @@ const EXACT_RAKE: usize = 16;
 ///   ends included: with [`Confirmed::with_far_end_first`] the far end
 ///   (`b`) first, then every point by the fast checker (raked, SIMD lanes; see
 ///   [`FastChecker::is_motion_valid_confirmed`]), and only the points it
-///   flags are checked exactly, on the pairs it flags. The fast checker's own, coarser edge
-///   resolution (0.05 rad) is not used here.
+///   flags are checked exactly, on the pairs it flags. Of each round of
+///   flagged points, the fast checker's inscribed spheres first try to
+///   prove a contact at every one (a proven contact ends the motion check),
+///   and only then does the exact checker confirm them one by one: a blocked
+///   motion then stops at a proven point without confirming the free points
+///   flagged before it (on 120 MotionBenchMaker problems with the official
+///   meshes, `mbm_bench --limit 30`, two alternating runs, the summed plan
+///   time went from 760 / 736 ms to 692 / 667 ms, the same 182 347
+///   iterations; on the embedded Fetch from 1632 / 1598 to 1485 / 1541 ms).
+///   The fast checker's
+///   own, coarser edge resolution (0.05 rad) is not used here.
 ///
 /// Because the sphere model is conservative (a point it passes is free of
 /// the exact geometry too), an edge is accepted exactly when every one of
@@ -449,7 +458,9 @@ impl<'a> Confirmed<'a> {
             return false;
         }
         self.fast
-            .is_motion_valid_confirmed(a, b, self.resolution_rad, &mut |q| self.exact_flagged(q))
+            .is_motion_valid_proving(a, b, self.resolution_rad, &mut |q, tried| {
+                self.exact_flagged_with(q, !tried)
+            })
     }
 
     /// Whether configuration `q` is free of the exact geometry (limits not
@@ -462,9 +473,15 @@ impl<'a> Confirmed<'a> {
     /// group and scene, or the fixed links touch the scene, every pair is
     /// checked ([`ExactChecker::is_valid`]).
     fn exact_flagged(&self, q: &[f64]) -> bool {
+        self.exact_flagged_with(q, true)
+    }
+
+    /// [`exact_flagged`](Self::exact_flagged), the fast checker's contact
+    /// proof tried only with `try_proof`.
+    fn exact_flagged_with(&self, q: &[f64], try_proof: bool) -> bool {
         if self.fast.pairs_key() == self.exact.pairs_key() {
             let contact = self.exact.contact_among(q, |touches| {
-                self.fast.flagged_pairs(q, &mut |link, others| {
+                self.fast.flagged_pairs(q, try_proof, &mut |link, others| {
                     others.iter().any(|&other| touches(link, other))
                 })
             });

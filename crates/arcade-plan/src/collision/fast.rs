@@ -1452,22 +1452,91 @@ impl FastChecker {
         resolution_rad: f64,
         confirm: &mut dyn FnMut(&[f64]) -> bool,
     ) -> bool {
-        self.rake(a, b, resolution_rad, false, confirm)
+        self.rake(a, b, resolution_rad, false, &mut |points, mut flagged| {
+            while flagged != 0 {
+                let lane = flagged.trailing_zeros() as usize;
+                flagged &= flagged - 1;
+                if !confirm(&points[lane][..self.dof]) {
+                    return false;
+                }
+            }
+            true
+        })
+    }
+
+    /// [`is_motion_valid_confirmed`](Self::is_motion_valid_confirmed) with
+    /// this checker's contact proofs first: of each round's flagged points,
+    /// the inscribed spheres try to prove a contact at every one (see
+    /// [`flagged_pairs`](Self::flagged_pairs)) before `confirm` gets any, so
+    /// that a blocked motion stops at a proven point instead of confirming
+    /// the false alarms before it. `confirm(q, proof_tried)` is told whether
+    /// the proof was tried at `q` (and failed), so that it need not try it
+    /// again. The answer is `is_motion_valid_confirmed`'s with a `confirm`
+    /// that finds every contact a proof finds (the exact checker does).
+    pub(crate) fn is_motion_valid_proving(
+        &self,
+        a: &[f64],
+        b: &[f64],
+        resolution_rad: f64,
+        confirm: &mut dyn FnMut(&[f64], bool) -> bool,
+    ) -> bool {
+        self.rake(a, b, resolution_rad, false, &mut |points, flagged| {
+            let tried = flagged != 0 && self.proofs.should_try();
+            let mut rest = flagged;
+            while tried && rest != 0 {
+                let lane = rest.trailing_zeros() as usize;
+                rest &= rest - 1;
+                let proven = self.proves_contact_at(&points[lane][..self.dof]);
+                self.proofs.record(proven);
+                if proven {
+                    return false;
+                }
+            }
+            let mut rest = flagged;
+            while rest != 0 {
+                let lane = rest.trailing_zeros() as usize;
+                rest &= rest - 1;
+                if !confirm(&points[lane][..self.dof], tried) {
+                    return false;
+                }
+            }
+            true
+        })
+    }
+
+    /// Whether the inscribed spheres prove a contact at `q` (see
+    /// [`proves_contact`](Self::proves_contact)); false for a malformed `q`.
+    fn proves_contact_at(&self, q: &[f64]) -> bool {
+        let mut lanes = [[0.0f64; 16]; MAX_DOF];
+        if q.len() != self.dof || !fill_lane(&mut lanes, 0, Some(q)) {
+            return false;
+        }
+        let go = |scratch: &mut [f32]| self.proves_contact(&lanes, scratch.as_chunks_mut::<1>().0);
+        SCRATCH.with(|cell| match cell.try_borrow_mut() {
+            Ok(mut buf) => {
+                if buf.len() < self.scratch_len {
+                    buf.resize(self.scratch_len, 0.0);
+                }
+                go(&mut buf[..self.scratch_len])
+            }
+            Err(_) => go(&mut vec![0.0; self.scratch_len]),
+        })
     }
 
     /// The raked edge check: the points of `a -> b` at `resolution` dealt to
     /// the lanes so that each round tests points spread along the whole
-    /// edge; `on_flagged` decides each point the kernel flags (in lane order
-    /// within a round). With `any`, the kernel stops at the first flagged lane
-    /// of a round (the others' bits are then incomplete): only right when
-    /// `on_flagged` rejects every point.
+    /// edge; `on_flagged(points, flagged)` decides each round the kernel
+    /// flags points in (`flagged`: a bit per lane; `points[lane]`: that
+    /// lane's point, its first `dof` values), false rejecting the motion. With `any`, the kernel
+    /// stops at the first flagged lane of a round (the others' bits are then
+    /// incomplete): only right when `on_flagged` rejects every point.
     fn rake(
         &self,
         a: &[f64],
         b: &[f64],
         resolution: f64,
         any: bool,
-        on_flagged: &mut dyn FnMut(&[f64]) -> bool,
+        on_flagged: &mut dyn FnMut(&RakeRound, u32) -> bool,
     ) -> bool {
         let dof = self.dof;
         if a.len() != dof || b.len() != dof {
@@ -1497,13 +1566,9 @@ impl FastChecker {
             let get = |lane: usize| -> Option<&[f64]> {
                 (lane < 16 && (used >> lane) & 1 != 0).then(|| &buf[lane][..dof])
             };
-            let mut flagged = self.run_kernel(self.motion_kernel, &get, any) & used;
-            while flagged != 0 {
-                let lane = flagged.trailing_zeros() as usize;
-                flagged &= flagged - 1;
-                if !on_flagged(&buf[lane][..dof]) {
-                    return false;
-                }
+            let flagged = self.run_kernel(self.motion_kernel, &get, any) & used;
+            if flagged != 0 && !on_flagged(&buf, flagged) {
+                return false;
             }
         }
         true
@@ -1530,9 +1595,13 @@ impl FastChecker {
     /// flag is free of the exact geometry too, so the exact checker need
     /// only decide the pairs visited here ([`crate::world::Confirmed`]).
     /// Pairs that cannot move relative to each other are never visited.
+    ///
+    /// With `try_proof` false the proof is not tried (the caller tried it at
+    /// `q` already, [`is_motion_valid_proving`](Self::is_motion_valid_proving)).
     pub(crate) fn flagged_pairs(
         &self,
         q: &[f64],
+        try_proof: bool,
         visit: &mut dyn FnMut(usize, &[Other]) -> bool,
     ) -> Option<bool> {
         let mut lanes = [[0.0f64; 16]; MAX_DOF];
@@ -1548,7 +1617,7 @@ impl FastChecker {
             // A contact the inscribed spheres prove needs no exact test
             // (most configurations a planner's trees reach into are deep in
             // an obstacle), and their pass is cheaper than the report pass.
-            if self.proofs.should_try() {
+            if try_proof && self.proofs.should_try() {
                 let proven = self.proves_contact(&lanes, chunks);
                 self.proofs.record(proven);
                 if proven {
@@ -2774,6 +2843,9 @@ fn pair_lanes<const L: usize>(a: [&[f32; L]; 3], b: [&[f32; L]; 3], r: f32) -> [
     m
 }
 
+/// One round of a raked edge check: a point per lane.
+type RakeRound = [[f64; MAX_DOF]; 16];
+
 impl StateValidator for FastChecker {
     fn dof(&self) -> usize {
         self.dof
@@ -2788,7 +2860,7 @@ impl StateValidator for FastChecker {
     }
 
     fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
-        self.rake(a, b, self.resolution, true, &mut |_| false)
+        self.rake(a, b, self.resolution, true, &mut |_, _| false)
     }
 
     fn motion_resolution(&self) -> Option<f64> {
@@ -2875,7 +2947,7 @@ mod tests {
             let free = world.exact.is_valid(&q);
             contact += usize::from(!free);
             // Visits that never confirm: only a proof stops the pass.
-            if world.fast.flagged_pairs(&q, &mut |_, _| false) == Some(true) {
+            if world.fast.flagged_pairs(&q, true, &mut |_, _| false) == Some(true) {
                 proven += 1;
                 assert!(!free, "proven in contact but exactly free: {q:?}");
             }
