@@ -5,7 +5,6 @@ use std::path::PathBuf;
 use anyhow::{Result, bail};
 use arcade_core::group::{load_group, planning_groups};
 use arcade_core::ik::{IkOptions, IkSolver, IkTarget};
-use arcade_core::package::PackageResolver;
 use arcade_core::{LoadOptions, Robot, Transform};
 use clap::Args;
 use rand::SeedableRng;
@@ -60,10 +59,7 @@ fn finite_or_null(v: f64) -> Value {
 /// The load options of `--package-dir` values (`DIR` or `NAME=DIR`;
 /// `ROS_PACKAGE_PATH` is searched after them).
 pub fn load_options(package_dirs: &[String]) -> LoadOptions {
-    let packages = package_dirs
-        .iter()
-        .fold(PackageResolver::new(), |p, d| p.with_entry(d));
-    LoadOptions { packages }
+    LoadOptions::from_package_entries(package_dirs)
 }
 
 /// Loads the robot that `--urdf` and `--package-dir` name.

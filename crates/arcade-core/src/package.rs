@@ -180,6 +180,13 @@ mod tests {
         let wrong = format!("other={}", tmp.join("ws/src/my_robot").display());
         let r = PackageResolver::new().ignore_env().with_entry(&wrong);
         assert!(r.resolve(uri, None).is_err());
+        // The load options of a list of entries: every entry counts.
+        let ws = tmp.join("ws").display().to_string();
+        let entries = crate::robot::LoadOptions::from_package_entries([wrong.as_str(), &ws]);
+        let r = entries.packages.ignore_env();
+        assert_eq!(r.resolve(uri, None).ok(), Some(expected.clone()));
+        let entries = crate::robot::LoadOptions::from_package_entries(vec![wrong.clone()]);
+        assert!(entries.packages.ignore_env().resolve(uri, None).is_err());
 
         let none = PackageResolver::new().ignore_env();
         let err = none

@@ -183,6 +183,19 @@ pub struct LoadOptions {
     pub packages: PackageResolver,
 }
 
+impl LoadOptions {
+    /// Options whose packages are the command-line style `entries`, each
+    /// `NAME=DIR` or a directory to search ([`PackageResolver::with_entry`]),
+    /// in order: `arcade-cli`'s `--package-dir` and the Python review's
+    /// `package_dirs`.
+    pub fn from_package_entries<S: AsRef<str>>(entries: impl IntoIterator<Item = S>) -> Self {
+        let packages = entries
+            .into_iter()
+            .fold(PackageResolver::new(), |p, e| p.with_entry(e.as_ref()));
+        Self { packages }
+    }
+}
+
 /// A robot: its kinematic tree and geometry.
 #[derive(Clone, Debug)]
 pub struct Robot {

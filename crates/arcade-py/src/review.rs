@@ -8,7 +8,6 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use arcade_core::LoadOptions;
-use arcade_core::package::PackageResolver;
 use arcade_plan::review::ReviewRules;
 use arcade_serve::review::{Review, ReviewInput, ReviewServer, ServeOutcome, auto_review};
 use pyo3::prelude::*;
@@ -32,13 +31,6 @@ fn serve_error(e: arcade_serve::Error) -> PyErr {
 /// Where `package://` URIs resolve: each of `package_dirs` is `DIR` (a
 /// folder of packages, searched) or `NAME=DIR` (package `NAME` is `DIR`), as
 /// `arcade-cli`'s `--package-dir`; ROS_PACKAGE_PATH is searched after them.
-fn load_options(package_dirs: Vec<String>) -> LoadOptions {
-    let packages = package_dirs
-        .iter()
-        .fold(PackageResolver::new(), |p, d| p.with_entry(d));
-    LoadOptions { packages }
-}
-
 fn input(
     candidates: PathBuf,
     demo: Option<PathBuf>,
@@ -53,7 +45,7 @@ fn input(
         demo_episode: episode,
         scene,
         urdf,
-        load: load_options(package_dirs.unwrap_or_default()),
+        load: LoadOptions::from_package_entries(package_dirs.unwrap_or_default()),
     }
 }
 
