@@ -54,8 +54,19 @@
 //! whose extension failed gets a radius (2.0 by default), and a sample
 //! farther than that from its nearest node is skipped without a motion check
 //! (an iteration draws up to 100 samples until one lies within its nearest
-//! node's domain). Once every node of the extending tree has a radius, its
-//! samples are drawn in the nodes' bounding box grown by the largest radius
+//! node's domain). RRT-Connect's Voronoi bias otherwise keeps steering the
+//! nodes at an obstacle's boundary, whose Voronoi cells are the largest,
+//! into the obstacle. With the range raised from 0.5 to 0.75 in the same
+//! change, on the 400 MotionBenchMaker problems with the official meshes
+//! (`scripts/bench_planning.py ... --tabletop 0`) the median plan went from
+//! 10.1 to 3.9 ms and the 95th percentile from 98 to 56 ms with the current
+//! sampler (4.2 and 39 ms in a run with the previous one, ChaCha8), all 400
+//! solved each time; on 120 of them (`mbm_bench --limit 30`, one run per
+//! setting) ranges 0.5-1.0 and radii 1-4 gave medians of 2.9-22 ms, and
+//! range 0.75 with radius 2 solved all 120 with two seeds.
+//!
+//! **The domain box**: once every node of the extending tree has a radius,
+//! its samples are drawn in the nodes' bounding box grown by the largest radius
 //! on every side (within the bounds): every domain lies in that box, so the
 //! accepted samples are the same uniform distribution over the domains that
 //! uniform samples within the bounds would give, in fewer draws. Trapped
@@ -71,18 +82,8 @@
 //! 4.05 ms to 3.17 / 3.13 ms, all 120 solved; on the embedded Fetch
 //! (`mbm_bench --limit 30`), 2592 / 2200 ms to 1658 / 1654 ms, 89 to 90 of
 //! the 120 solved.
-//! RRT-Connect's Voronoi bias otherwise keeps steering the
-//! nodes at an obstacle's boundary, whose Voronoi cells are the largest,
-//! into the obstacle. With the range raised from 0.5 to 0.75 in the same
-//! change, on the 400 MotionBenchMaker problems with the official meshes
-//! (`scripts/bench_planning.py ... --tabletop 0`) the median plan went from
-//! 10.1 to 3.9 ms and the 95th percentile from 98 to 56 ms with the current
-//! sampler (4.2 and 39 ms in a run with the previous one, ChaCha8), all 400
-//! solved each time; on 120 of them (`mbm_bench --limit 30`, one run per
-//! setting) ranges 0.5-1.0 and radii 1-4 gave medians of 2.9-22 ms, and
-//! range 0.75 with radius 2 solved all 120 with two seeds.
-//! Before any
-//! of this the start and goal are checked (finite, inside the bounds, valid)
+//!
+//! Before any of this the start and goal are checked (finite, inside the bounds, valid)
 //! and the direct edge start -> goal is tried, which solves many table-top
 //! problems without a tree.
 //!
