@@ -74,8 +74,9 @@
 //! official meshes (`mbm_bench --limit 30`), 99% of the 13.8 million samples
 //! drawn within the bounds were rejected, by trees of 5.4 nodes on average,
 //! and drawing and rejecting them was about 40% of the planning time. With
-//! the box, 3.1 million samples were drawn (5.5% accepted: in 8 dimensions
-//! a ball fills 1.6% of its bounding cube, so a box cannot do much better),
+//! the box, 3.1 million samples were drawn (temporary counters; 5.5%
+//! accepted: in 8 dimensions a ball fills 1.6% of its bounding cube, so a
+//! box cannot do much better),
 //! the iterations went from 247 748 to 182 347 (fewer end with 100 rejected
 //! samples) and, in two alternating runs of the two builds, the summed plan
 //! time from 1195 / 1216 ms to 800 / 790 ms, the geometric mean from 3.86 /
