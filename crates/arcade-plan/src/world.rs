@@ -281,8 +281,8 @@ const EXACT_RAKE: usize = 16;
 ///   meshes, `mbm_bench --limit 30`, two alternating runs, the summed plan
 ///   time went from 760 / 736 ms to 692 / 667 ms, the same 182 347
 ///   iterations; on the embedded Fetch from 1632 / 1598 to 1485 / 1541 ms).
-///   The fast checker's
-///   own, coarser edge resolution (0.05 rad) is not used here.
+///   The fast checker's own, coarser edge resolution (0.05 rad) is not used
+///   here.
 ///
 /// Because the sphere model is conservative (a point it passes is free of
 /// the exact geometry too), an edge is accepted exactly when every one of

@@ -28,9 +28,6 @@ fn serve_error(e: arcade_serve::Error) -> PyErr {
     }
 }
 
-/// Where `package://` URIs resolve: each of `package_dirs` is `DIR` (a
-/// folder of packages, searched) or `NAME=DIR` (package `NAME` is `DIR`), as
-/// `arcade-cli`'s `--package-dir`; ROS_PACKAGE_PATH is searched after them.
 fn input(
     candidates: PathBuf,
     demo: Option<PathBuf>,
@@ -45,6 +42,10 @@ fn input(
         demo_episode: episode,
         scene,
         urdf,
+        // Where `package://` URIs resolve: each of `package_dirs` is `DIR` (a
+        // folder of packages, searched) or `NAME=DIR` (package `NAME` is
+        // `DIR`), as `arcade-cli`'s `--package-dir`; ROS_PACKAGE_PATH is
+        // searched after them.
         load: LoadOptions::from_package_entries(package_dirs.unwrap_or_default()),
     }
 }

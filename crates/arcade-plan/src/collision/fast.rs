@@ -1511,15 +1511,8 @@ impl FastChecker {
         if q.len() != self.dof || !fill_lane(&mut lanes, 0, Some(q)) {
             return false;
         }
-        let go = |scratch: &mut [f32]| self.proves_contact(&lanes, scratch.as_chunks_mut::<1>().0);
-        SCRATCH.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut buf) => {
-                if buf.len() < self.scratch_len {
-                    buf.resize(self.scratch_len, 0.0);
-                }
-                go(&mut buf[..self.scratch_len])
-            }
-            Err(_) => go(&mut vec![0.0; self.scratch_len]),
+        with_scratch(self.scratch_len, |scratch| {
+            self.proves_contact(&lanes, scratch.as_chunks_mut::<1>().0)
         })
     }
 
@@ -1612,7 +1605,7 @@ impl FastChecker {
             return None;
         }
         let mut stopped = false;
-        let mut go = |scratch: &mut [f32]| {
+        with_scratch(self.scratch_len, |scratch| {
             let (chunks, _) = scratch.as_chunks_mut::<1>();
             // A contact the inscribed spheres prove needs no exact test
             // (most configurations a planner's trees reach into are deep in
@@ -1630,15 +1623,6 @@ impl FastChecker {
                 stopped = visit(self.links[li].link, others);
                 stopped
             });
-        };
-        SCRATCH.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut buf) => {
-                if buf.len() < self.scratch_len {
-                    buf.resize(self.scratch_len, 0.0);
-                }
-                go(&mut buf[..self.scratch_len]);
-            }
-            Err(_) => go(&mut vec![0.0; self.scratch_len]),
         });
         Some(stopped)
     }
@@ -1702,15 +1686,8 @@ impl FastChecker {
         if !self.fixed_collisions.is_empty() || hit == u32::MAX {
             return u32::MAX;
         }
-        let need = self.scratch_len * lanes;
-        SCRATCH.with(|cell| match cell.try_borrow_mut() {
-            Ok(mut buf) => {
-                if buf.len() < need {
-                    buf.resize(need, 0.0);
-                }
-                self.dispatch(kernel, &q, hit, any, &mut buf[..need])
-            }
-            Err(_) => self.dispatch(kernel, &q, hit, any, &mut vec![0.0; need]),
+        with_scratch(self.scratch_len * lanes, |scratch| {
+            self.dispatch(kernel, &q, hit, any, scratch)
         })
     }
 
@@ -2433,6 +2410,21 @@ fn compact_groups(spheres: &mut [Sphere], size: usize) -> Vec<std::ops::Range<us
 
 thread_local! {
     static SCRATCH: RefCell<Vec<f32>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Runs `f` on `len` values of this thread's scratch buffer (grown once and
+/// kept, so checks do not allocate), or of a fresh buffer when the thread's
+/// is in use (a check called from inside another).
+fn with_scratch<R>(len: usize, f: impl FnOnce(&mut [f32]) -> R) -> R {
+    SCRATCH.with(|cell| match cell.try_borrow_mut() {
+        Ok(mut buf) => {
+            if buf.len() < len {
+                buf.resize(len, 0.0);
+            }
+            f(&mut buf[..len])
+        }
+        Err(_) => f(&mut vec![0.0; len]),
+    })
 }
 
 /// Writes configuration `q` into lane `lane`; false (lane left at zeros) when
