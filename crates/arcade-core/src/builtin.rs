@@ -3,10 +3,10 @@
 //!
 //! - [`DemoKind::Ar`]: a simulated hand-tracking recording (30 Hz, 2 mm of
 //!   tracking noise; [`Task::scripted_hand_recording`]) retargeted by
-//!   [`retarget`](crate::retarget::retarget), as an AR headset's recording is;
+//!   [`crate::retarget::retarget`], as an AR headset's recording is;
 //! - [`DemoKind::Kinesthetic`]: a simulated kinesthetic recording of the whole
 //!   Fetch joint list written as a rosbag2 MCAP file and read back by
-//!   [`import_bag`](crate::kinesthetic::import_bag) (trimmed, resampled at
+//!   [`crate::kinesthetic::import_bag`] (trimmed, resampled at
 //!   30 Hz), as a bag recorded on the robot is.
 //!
 //! Both use the Fetch `arm` group with the torso held at the task's height.

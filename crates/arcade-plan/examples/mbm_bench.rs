@@ -17,9 +17,10 @@
 //! every point of an edge at that resolution (the exact checker deciding the
 //! points the spheres flag), so a disagreement there would be a bug (a sphere
 //! model that is not conservative, or sampling that differs). Planning time is the
-//! wall-clock time of `Planner::plan_lazy` (start and goal checks, direct edge, RRT with
-//! the trees' motions checked every `--coarse-resolution` rad, each far end first by the
-//! exact checker (`Confirmed::with_far_end_first`), the path's edges
+//! wall-clock time of `Planner::plan_lazy_staged` (start and goal checks, direct edge,
+//! RRT with the trees' motions checked every `--coarse-resolution` rad, each far end first
+//! (`Confirmed::with_far_end_first`), by the spheres alone (`Confirmed::spheres_only`) for the
+//! first `--first-stage-iterations` iterations and confirmed after them, the path's edges
 //! checked at the planning resolution and any edge that fails re-planned at it),
 //! shortcutting (at the planning resolution) reported apart.
 //!
@@ -34,6 +35,9 @@
 //! - `--coarse-resolution RAD|off` (default 0.1): the joint step of the trees' motion
 //!   checks in lazy plans (with `--validator auto|confirmed`); `off` plans with
 //!   `Planner::plan` at the planning resolution throughout.
+//! - `--first-stage-iterations N` (default: `PlannerOptions`' default, 5000): how many
+//!   iterations the spheres alone grow the trees before the confirmed validator takes over
+//!   (with `--validator auto|confirmed`); 0 checks with the confirmed validator throughout.
 //! - `--resolution RAD` (default: the planning validator's motion resolution, i.e.
 //!   `--planning-resolution`, or the fast checker's edge resolution with `--validator fast`):
 //!   the exact re-validation's joint step.
@@ -106,6 +110,7 @@ struct Args {
     fast_resolution: Option<f64>,
     kernel: Option<Kernel>,
     coarse_resolution: Option<f64>,
+    first_stage_iterations: usize,
     range: Option<f64>,
     balance_trees: bool,
     dynamic_domain: Option<DynamicDomain>,
@@ -149,6 +154,7 @@ fn parse_args() -> Result<Args, BoxError> {
         fast_resolution: None,
         kernel: None,
         coarse_resolution: Some(DEFAULT_COARSE_RESOLUTION_RAD),
+        first_stage_iterations: PlannerOptions::default().first_stage_iterations,
         range: None,
         balance_trees: PlannerOptions::default().balance_trees,
         dynamic_domain: PlannerOptions::default().dynamic_domain,
@@ -188,6 +194,7 @@ fn parse_args() -> Result<Args, BoxError> {
                 dd.min_radius = dd.min_radius.min(radius);
             }
             "--no-far-end-first" => a.far_end_first = false,
+            "--first-stage-iterations" => a.first_stage_iterations = value()?.parse()?,
             "--conservatism" => a.conservatism = value()?.parse()?,
             "--rates" => a.rates = true,
             "--no-rates" => a.rates = false,
@@ -222,7 +229,7 @@ fn parse_args() -> Result<Args, BoxError> {
                     "mbm_bench [--mbm-dir DIR] [--sets a,b] [--limit N] [--urdf FILE] [--package-dir DIR] \
                      [--srdf FILE] [--time-limit-ms MS] [--seed S] [--planning-resolution RAD] \
                      [--resolution RAD] [--validator auto|confirmed|fast|exact] [--fast-resolution RAD] \
-                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--no-balance] [--no-dynamic-domain] [--dd-radius R] [--no-far-end-first] \
+                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--no-balance] [--no-dynamic-domain] [--dd-radius R] [--no-far-end-first] [--first-stage-iterations N] \
                      [--tabletop N] [--no-rates] [--conservatism N] [--json FILE]\n\
                      --planning-resolution: motion-check joint step of the confirmed/exact validator \
                      (default {DEFAULT_MOTION_RESOLUTION_RAD} rad); --resolution: joint step of the \
@@ -233,7 +240,9 @@ fn parse_args() -> Result<Args, BoxError> {
                      the trees take turns instead of the smaller one extending; --no-dynamic-domain: plain \
                      RRT-Connect sampling; --dd-radius: the dynamic-domain radius of a node whose extension \
                      failed (default: DynamicDomain's default); --no-far-end-first: the trees' \
-                     motions do not test their far end before the other points"
+                     motions do not test their far end before the other points; --first-stage-iterations: \
+                     how many iterations the spheres alone grow the trees before the confirmed \
+                     validator takes over (default: PlannerOptions' default; 0: confirmed throughout)"
                 );
                 std::process::exit(0);
             }
@@ -586,6 +595,7 @@ fn plan_one(
                 range: args.range.unwrap_or(PlannerOptions::default().range),
                 balance_trees: args.balance_trees,
                 dynamic_domain: args.dynamic_domain,
+                first_stage_iterations: args.first_stage_iterations,
                 ..PlannerOptions::default()
             };
             e.insert(Planner::new(bounds, options)?)
@@ -602,7 +612,12 @@ fn plan_one(
             let trees = confirmed
                 .with_resolution(c)?
                 .with_far_end_first(args.far_end_first);
-            planner.plan_lazy(&p.start, &p.goal, &trees, validator)
+            // The spheres alone grow the trees first (none with
+            // `--first-stage-iterations 0`).
+            planner.plan_lazy_staged(&p.start, &p.goal, &trees.spheres_only(), &trees, validator)
+        }
+        _ if ["auto", "confirmed"].contains(&args.validator.as_str()) => {
+            planner.plan_staged(&p.start, &p.goal, &confirmed.spheres_only(), validator)
         }
         _ => planner.plan(&p.start, &p.goal, validator),
     };

@@ -227,6 +227,7 @@ pub struct Generator<'a> {
     demo: &'a Demonstration,
     key_poses: Vec<usize>,
     fast: &'a dyn StateValidator,
+    first: Option<&'a dyn StateValidator>,
     exact: &'a ExactChecker,
     revalidation_resolution_rad: f64,
     bounds: Bounds,
@@ -385,6 +386,7 @@ impl<'a> Generator<'a> {
             demo,
             key_poses,
             fast,
+            first: None,
             exact,
             revalidation_resolution_rad,
             bounds,
@@ -393,6 +395,24 @@ impl<'a> Generator<'a> {
             options,
             times: PhaseTimes::default(),
         })
+    }
+
+    /// Plans each segment in two stages ([`Planner::plan_staged`]): `first`
+    /// grows the trees for the first
+    /// [`PlannerOptions::first_stage_iterations`](crate::planner::PlannerOptions::first_stage_iterations)
+    /// iterations, the planning validator after them. `first` must pass
+    /// only what the planning validator passes; in the pipeline it is
+    /// [`crate::world::Confirmed::spheres_only`] of the planning validator.
+    /// Errors: a `first` for another group.
+    pub fn with_first_stage(mut self, first: &'a dyn StateValidator) -> Result<Self> {
+        if first.dof() != self.chain.dof() {
+            return Err(Error::Core(arcade_core::Error::InvalidArgument {
+                what: format!("generation from demonstration '{}'", self.demo.meta.id),
+                reason: "the first-stage validator is for another group".into(),
+            }));
+        }
+        self.first = Some(first);
+        Ok(self)
     }
 
     /// The joint-space resolution of the exact re-validation of every path
@@ -573,9 +593,12 @@ impl<'a> Generator<'a> {
                 to: waypoints[k],
                 detail: e.to_string(),
             };
-            let mut sol = planner
-                .plan(&configs[k - 1], &configs[k], self.fast)
-                .map_err(plan_err)?;
+            let (a, b) = (&configs[k - 1], &configs[k]);
+            let mut sol = match self.first {
+                Some(first) => planner.plan_staged(a, b, first, self.fast),
+                None => planner.plan(a, b, self.fast),
+            }
+            .map_err(plan_err)?;
             if sol.path.len() > 2 {
                 let sc = ShortcutOptions {
                     attempts: o.shortcut_attempts,

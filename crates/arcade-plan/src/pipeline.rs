@@ -368,7 +368,9 @@ pub fn generate_to_file(
     let world = World::new(&ctx.robot, &ctx.chain, scene, None)?;
     check_start(ctx, &world, scene_desc)?;
     let planning = world.planning_validator();
-    let generator = Generator::new(&ctx.chain, &ctx.demo, &planning, &world.exact, options)?;
+    let first = planning.spheres_only();
+    let generator = Generator::new(&ctx.chain, &ctx.demo, &planning, &world.exact, options)?
+        .with_first_stage(&first)?;
     let mut meta = ctx.dataset_meta(scene_desc);
     meta.seed = Some(seed);
     meta.extra.insert("first_index".into(), json!(first_index));
@@ -516,13 +518,15 @@ pub fn scale_to_file(
     let world = World::new(&ctx.robot, &ctx.chain, scene, None)?;
     check_start(ctx, &world, scene_desc)?;
     let planning = world.planning_validator();
+    let first = planning.spheres_only();
     let generator = Generator::new(
         &ctx.chain,
         &ctx.demo,
         &planning,
         &world.exact,
         GenerateOptions::default(),
-    )?;
+    )?
+    .with_first_stage(&first)?;
     let (accepted, accepted_desc, first_index, notes) = match (&request.accepted, preloaded) {
         (AcceptedSource::File(p), Some(acc)) => {
             let first = acc

@@ -392,6 +392,17 @@ impl<'a> Confirmed<'a> {
         }
     }
 
+    /// The spheres alone at this validator's resolution (see
+    /// [`SpheresOnly`]).
+    pub fn spheres_only(&self) -> SpheresOnly<'a> {
+        SpheresOnly {
+            fast: self.fast,
+            exact: self.exact,
+            resolution_rad: self.resolution_rad,
+            far_end_first: self.far_end_first,
+        }
+    }
+
     /// Whether the fast checker is asked first (see [`World::planning_validator`]).
     pub fn spheres_first(&self) -> bool {
         self.spheres
@@ -490,6 +501,44 @@ impl<'a> Confirmed<'a> {
             }
         }
         self.exact.is_valid(q)
+    }
+}
+
+/// The fast checker alone, with the joint limits and fixed-link contacts
+/// of a [`Confirmed`] validator ([`Confirmed::spheres_only`]): it passes
+/// only what the spheres pass, a subset of what `Confirmed` passes (the
+/// sphere model is conservative), without asking the exact checker about
+/// what they flag.
+#[derive(Clone, Copy)]
+pub struct SpheresOnly<'a> {
+    fast: &'a FastChecker,
+    exact: &'a ExactChecker,
+    resolution_rad: f64,
+    far_end_first: bool,
+}
+
+impl StateValidator for SpheresOnly<'_> {
+    fn dof(&self) -> usize {
+        self.fast.dof()
+    }
+
+    fn is_valid(&self, q: &[f64]) -> bool {
+        self.exact.static_contact().is_none()
+            && self.exact.within_limits(q)
+            && self.fast.is_valid(q)
+    }
+
+    fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        let exact = self.exact;
+        exact.static_contact().is_none()
+            && exact.within_limits(a)
+            && exact.within_limits(b)
+            && (!self.far_end_first || self.fast.is_valid(b))
+            && self.fast.is_motion_valid_at(a, b, self.resolution_rad)
+    }
+
+    fn motion_resolution(&self) -> Option<f64> {
+        Some(self.resolution_rad)
     }
 }
 

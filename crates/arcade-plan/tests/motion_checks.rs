@@ -545,10 +545,14 @@ fn planned_paths_pass_the_exact_recheck_at_the_planning_resolution() {
             }
         };
         planner.set_seed(k);
-        let result = if k % 2 == 0 {
-            planner.plan(&start, &goal, &confirmed)
-        } else {
-            planner.plan_lazy(&start, &goal, &coarse, &confirmed)
+        // Plain, lazy, and both with the spheres alone growing the trees first.
+        let result = match k % 4 {
+            0 => planner.plan(&start, &goal, &confirmed),
+            1 => planner.plan_lazy(&start, &goal, &coarse, &confirmed),
+            2 => planner.plan_staged(&start, &goal, &confirmed.spheres_only(), &confirmed),
+            _ => {
+                planner.plan_lazy_staged(&start, &goal, &coarse.spheres_only(), &coarse, &confirmed)
+            }
         };
         let Ok(mut sol) = result else {
             continue;
@@ -576,19 +580,65 @@ fn planned_paths_pass_the_exact_recheck_at_the_planning_resolution() {
 }
 
 #[test]
+fn the_spheres_alone_pass_only_what_the_planning_validator_passes() {
+    let robot = fetch();
+    let chain = arm_with_torso(&robot);
+    let world = World::new(&robot, &chain, &cluttered_scene(), None).unwrap();
+    let confirmed = world.planning_validator();
+    let spheres = confirmed.spheres_only();
+    let res = confirmed.resolution_rad();
+    let mut rng = ChaCha8Rng::seed_from_u64(43);
+    let (mut states, mut states_flagged, mut motions, mut motions_flagged) = (0, 0, 0, 0);
+    for _ in 0..400 {
+        let q = common::random_q(&chain, &mut rng);
+        if spheres.is_valid(&q) {
+            assert!(confirmed.is_valid(&q), "{q:?}");
+            assert!(world.exact.is_valid(&q), "{q:?}");
+            states += 1;
+        } else if confirmed.is_valid(&q) {
+            states_flagged += 1;
+        }
+        if !confirmed.is_valid(&q) {
+            continue;
+        }
+        for _ in 0..3 {
+            let b = step_within_limits(&chain, &q, &random_offset(chain.dof(), 0.4, &mut rng));
+            if spheres.is_motion_valid(&q, &b) {
+                assert!(confirmed.is_motion_valid(&q, &b), "{q:?} -> {b:?}");
+                assert!(
+                    world.exact.check_path(&[q.clone(), b.clone()], res).is_ok(),
+                    "{q:?} -> {b:?}"
+                );
+                motions += 1;
+            } else if confirmed.is_motion_valid(&q, &b) {
+                motions_flagged += 1;
+            }
+        }
+    }
+    println!(
+        "spheres alone: {states} states and {motions} motions passed; {states_flagged} states and \
+         {motions_flagged} motions only the exact checker passes"
+    );
+    assert!(states >= 40 && motions >= 40, "{states} {motions}");
+}
+
+#[test]
 fn the_generator_revalidates_at_the_planning_resolution_and_never_disagrees() {
     let ctx = DemoContext::builtin("pick_and_place", "ar", 0).unwrap();
     let scene = Scene::embedded("pick_and_place").unwrap();
     let world = World::new(&ctx.robot, &ctx.chain, &scene, None).unwrap();
     let planning = world.planning_validator();
-    let generator = Generator::new(
-        &ctx.chain,
-        &ctx.demo,
-        &planning,
-        &world.exact,
-        GenerateOptions::default(),
-    )
-    .unwrap();
+    let new_generator = || {
+        Generator::new(
+            &ctx.chain,
+            &ctx.demo,
+            &planning,
+            &world.exact,
+            GenerateOptions::default(),
+        )
+        .unwrap()
+    };
+    let generator = new_generator();
     assert_eq!(
         generator.revalidation_resolution_rad(),
         planning.resolution_rad()
@@ -606,6 +656,29 @@ fn the_generator_revalidates_at_the_planning_resolution_and_never_disagrees() {
             "candidate {i}: {e}"
         );
     }
+    // The same with the spheres alone growing each segment's trees first.
+    let first = planning.spheres_only();
+    let staged = new_generator().with_first_stage(&first).unwrap();
+    let batch = staged.batch(5, 0..8);
+    assert!(batch.iter().filter(|(_, r)| r.is_ok()).count() >= 4);
+    for (i, r) in &batch {
+        if let Err(e) = r {
+            assert!(
+                !matches!(e, FailureReason::ExactCheck { .. }),
+                "staged candidate {i}: {e}"
+            );
+        }
+    }
+    // A first stage for another group is an error.
+    let torso = arm_with_torso(&ctx.robot);
+    let other = World::new(&ctx.robot, &torso, &scene, None).unwrap();
+    let other_planning = other.planning_validator();
+    let other_first = other_planning.spheres_only();
+    let err = new_generator()
+        .with_first_stage(&other_first)
+        .err()
+        .unwrap();
+    assert!(err.to_string().contains("another group"), "{err}");
     // A coarser planning validator (the spheres alone at 0.05 rad) is
     // re-validated at the exact checker's finer resolution, not its own.
     let coarse = Generator::new(

@@ -1305,3 +1305,188 @@ fn lazy_plans_that_run_out_report_the_whole_plans_numbers() {
     }
     assert!(capped > 0 && solved > 0, "{capped} capped, {solved} solved");
 }
+
+/// A validator that counts the motions it is asked about.
+struct CountingMotions<'a, V: StateValidator> {
+    inner: &'a V,
+    motions: std::sync::atomic::AtomicUsize,
+}
+
+impl<'a, V: StateValidator> CountingMotions<'a, V> {
+    fn new(inner: &'a V) -> Self {
+        Self {
+            inner,
+            motions: std::sync::atomic::AtomicUsize::new(0),
+        }
+    }
+    fn take(&self) -> usize {
+        self.motions.swap(0, std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+impl<V: StateValidator> StateValidator for CountingMotions<'_, V> {
+    fn dof(&self) -> usize {
+        self.inner.dof()
+    }
+    fn is_valid(&self, q: &[f64]) -> bool {
+        self.inner.is_valid(q)
+    }
+    fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        self.motions
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        self.inner.is_motion_valid(a, b)
+    }
+}
+
+/// `world` with more obstacles: it passes only what `world` passes.
+fn with_more(world: &World, more: Vec<Obstacle>) -> World {
+    World {
+        dof: world.dof,
+        obstacles: [world.obstacles.clone(), more].concat(),
+    }
+}
+
+#[test]
+fn staged_plans_hand_over_to_the_second_validator_and_stay_valid_for_it() {
+    let world = narrow_passage();
+    // The first stage sees the gap closed: it can never connect the trees.
+    let closed = with_more(
+        &world,
+        vec![Obstacle::Box {
+            lower: vec![-0.1, 0.39],
+            upper: vec![0.1, 0.46],
+        }],
+    );
+    let first = CountingMotions::new(&closed);
+    let bounds = cube(2, 1.0);
+    let (start, goal) = ([-0.8, -0.5], [0.8, -0.5]);
+    let k = 50;
+    for seed in 0..10 {
+        let opts = PlannerOptions {
+            first_stage_iterations: k,
+            ..options(seed)
+        };
+        let mut planner = Planner::new(bounds.clone(), opts).unwrap();
+        let staged = planner.plan_staged(&start, &goal, &first, &world).unwrap();
+        assert!(first.take() > 0, "seed {seed}: the first stage ran");
+        assert!(staged.stats.iterations > k, "seed {seed}");
+        assert_path_valid(&staged.path, &world, &bounds, &start, &goal);
+        assert!(staged.path.waypoints().any(|q| q[1] > 0.4));
+        let again = planner.plan_staged(&start, &goal, &first, &world).unwrap();
+        assert_eq!(staged.path, again.path, "seed {seed}");
+        first.take();
+        // With no first stage it is the plain plan of the same seed.
+        let mut planner = Planner::new(
+            bounds.clone(),
+            PlannerOptions {
+                first_stage_iterations: 0,
+                ..options(seed)
+            },
+        )
+        .unwrap();
+        let none = planner.plan_staged(&start, &goal, &first, &world).unwrap();
+        assert_eq!(first.take(), 0, "seed {seed}");
+        let plain = planner.plan(&start, &goal, &world).unwrap();
+        assert_eq!(none.path, plain.path, "seed {seed}");
+    }
+}
+
+#[test]
+fn staged_plans_solved_in_the_first_stage_avoid_its_obstacles() {
+    let world = narrow_passage();
+    // The first stage also sees a ball on the way to the gap.
+    let ball = Obstacle::Sphere {
+        center: vec![-0.4, 0.0],
+        radius: 0.2,
+    };
+    let stricter = with_more(&world, vec![ball]);
+    let bounds = cube(2, 1.0);
+    let (start, goal) = ([-0.8, -0.5], [0.8, -0.5]);
+    let mut touched = 0;
+    for seed in 0..20 {
+        let mut planner = Planner::new(bounds.clone(), options(seed)).unwrap();
+        let staged = planner
+            .plan_staged(&start, &goal, &stricter, &world)
+            .unwrap();
+        assert!(
+            staged.stats.iterations <= PlannerOptions::default().first_stage_iterations,
+            "seed {seed}"
+        );
+        // Every edge passed the first stage's check, so the path is valid
+        // for the stricter world too.
+        assert_path_valid(&staged.path, &stricter, &bounds, &start, &goal);
+        // Whereas the plain plan may cross the ball.
+        let plain = planner.plan(&start, &goal, &world).unwrap();
+        let w: Vec<&[f64]> = plain.path.waypoints().collect();
+        touched += usize::from(w.windows(2).any(|e| !stricter.is_motion_valid(e[0], e[1])));
+    }
+    assert!(touched > 0, "some plain plan crosses the ball");
+}
+
+#[test]
+fn staged_plans_whose_first_validator_rejects_an_end_are_plain_plans() {
+    let world = narrow_passage();
+    let bounds = cube(2, 1.0);
+    let (start, goal) = ([-0.8, -0.5], [0.8, -0.5]);
+    for (name, at) in [("start", start), ("goal", goal)] {
+        let rejecting = with_more(
+            &world,
+            vec![Obstacle::Sphere {
+                center: at.to_vec(),
+                radius: 0.05,
+            }],
+        );
+        let first = CountingMotions::new(&rejecting);
+        for seed in 0..5 {
+            let mut planner = Planner::new(bounds.clone(), options(seed)).unwrap();
+            let staged = planner.plan_staged(&start, &goal, &first, &world).unwrap();
+            assert_eq!(first.take(), 0, "{name}, seed {seed}");
+            let plain = planner.plan(&start, &goal, &world).unwrap();
+            assert_eq!(staged.path, plain.path, "{name}, seed {seed}");
+        }
+    }
+    // A first validator of another dimension is an error.
+    let three = World {
+        dof: 3,
+        obstacles: vec![],
+    };
+    let mut planner = Planner::new(bounds, options(0)).unwrap();
+    assert!(matches!(
+        planner.plan_staged(&start, &goal, &three, &world),
+        Err(PlanError::DimensionMismatch { .. })
+    ));
+}
+
+#[test]
+fn lazy_staged_plans_are_valid_for_the_fine_check_and_deterministic() {
+    let world = thin_walls();
+    let coarse = Sampled::quarter(&world);
+    // The same samples of a world with one more ball: a subset of `coarse`.
+    let stricter = with_more(
+        &world,
+        vec![Obstacle::Sphere {
+            center: vec![0.25, 0.0],
+            radius: 0.1,
+        }],
+    );
+    let first = Sampled::quarter(&stricter);
+    let (start, goal) = ([-0.9, -0.9], [0.9, 0.9]);
+    for seed in 0..10 {
+        let mut planner = Planner::new(cube(2, 1.0), options(seed)).unwrap();
+        let mut path = JointPath::with_capacity(2, 0);
+        planner
+            .plan_lazy_staged_into(&start, &goal, &first, &coarse, &world, &mut path)
+            .unwrap();
+        let mut again = JointPath::with_capacity(2, 0);
+        planner
+            .plan_lazy_staged_into(&start, &goal, &first, &coarse, &world, &mut again)
+            .unwrap();
+        assert_eq!(path, again, "seed {seed}");
+        let w: Vec<&[f64]> = path.waypoints().collect();
+        assert_eq!(w.first(), Some(&&start[..]));
+        assert_eq!(w.last(), Some(&&goal[..]));
+        for e in w.windows(2) {
+            assert!(world.is_motion_valid(e[0], e[1]), "seed {seed}: {e:?}");
+        }
+    }
+}

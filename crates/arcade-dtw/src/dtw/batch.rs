@@ -73,7 +73,7 @@
 //!
 //! # Early abandoning
 //! With per-lane budgets the kernel computes each lane's row minimum on every
-//! [`super::ABANDON_EVERY`]-th row (the rows the scalar kernel tests); a lane whose row minimum
+//! `ABANDON_EVERY`-th row (8) (the rows the scalar kernel tests); a lane whose row minimum
 //! there exceeds its budget is finished as abandoned (exact, see [`super::scalar`]), and the
 //! batch stops as soon as every lane is finished or abandoned. The other rows run the loop of
 //! the full computation, without the extra `min`.

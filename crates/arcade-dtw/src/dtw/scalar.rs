@@ -37,7 +37,7 @@
 //! row), in floating point as well as in exact arithmetic. Hence once the minimum of a whole row
 //! exceeds `max_squared_cost`, the final squared cost does too, and the kernel may stop:
 //! `Abandoned { row_min }` carries that row minimum as a lower bound of the result. Only every
-//! [`super::ABANDON_EVERY`]-th row is tested (which is still exact, and cheaper); the last row
+//! `ABANDON_EVERY`-th row (8) is tested (which is still exact, and cheaper); the last row
 //! is not checked (its end is the exact result, returned as such).
 //!
 //! Which rows are checked depends on the orientation: the row minima of `(a, b)` and of `(b, a)`

@@ -1464,6 +1464,13 @@ impl FastChecker {
         })
     }
 
+    /// Whether the motion `a -> b` passes the sphere model at every point
+    /// at `resolution_rad` (the raked check, stopping at the first flagged
+    /// point): [`StateValidator::is_motion_valid`] at another resolution.
+    pub fn is_motion_valid_at(&self, a: &[f64], b: &[f64], resolution_rad: f64) -> bool {
+        self.rake(a, b, resolution_rad, true, &mut |_, _| false)
+    }
+
     /// [`is_motion_valid_confirmed`](Self::is_motion_valid_confirmed) with
     /// this checker's contact proofs first: of each round's flagged points,
     /// the inscribed spheres try to prove a contact at every one (see

@@ -19,6 +19,31 @@
 //!    off` against 0.08 and 0.12 rad, two runs each), the median plan went
 //!    from 61-79 ms to 21-31 ms, every path valid at 0.01 rad. The result's
 //!    guarantee is `plan`'s with the fine validator.
+//!
+//!    [`Planner::plan_staged`] and [`Planner::plan_lazy_staged_into`] grow
+//!    the trees with a third, stricter validator first: the spheres alone
+//!    ([`SpheresOnly`](crate::world::SpheresOnly)), which pass only what
+//!    [`Confirmed`](crate::world::Confirmed) passes without asking the exact
+//!    checker about the points they flag. Most of the exact checker's work
+//!    while the trees grow is on such false alarms, and most problems have a
+//!    solution the spheres alone find. After
+//!    [`PlannerOptions::first_stage_iterations`] iterations (5000) the
+//!    usual validator takes over, keeping the trees, so that a passage only
+//!    the exact checker finds free is still found; where the spheres flag
+//!    the start or the goal it grows them from the first iteration. Every
+//!    edge passed the usual validator too, so the guarantee is unchanged.
+//!    On the 400 MotionBenchMaker problems with the official meshes
+//!    (`mbm_bench --tabletop 0 --urdf ... --srdf ...` against
+//!    `--first-stage-iterations 0`, same build, one run each), the median
+//!    plan went from 3.00 to 1.98 ms, the geometric mean from 3.67 to
+//!    2.42 ms and the summed plan time from 3520 to 2572 ms (651 774
+//!    iterations against 699 179), all 400 solved, every path valid; the
+//!    bookshelves' median from 11.4 to 6.2 ms. In an earlier sweep of the
+//!    same problems 2000, 3000, 5000 and 10 000 first-stage iterations gave
+//!    medians of 1.71, 1.65, 1.67 and 1.64 ms and summed times of 3315,
+//!    3141, 2643 and 3281 ms (3.30 ms and 3856 ms without): 5000 had the
+//!    least total. With the spheres alone throughout (no exact checker),
+//!    17 of 120 problems were not solved.
 //! 2. [`shortcut`] shortens it (random shortcuts, then
 //!    [`remove_redundant_vertices`]); [`smooth`] optionally cuts corners.
 //!    Both only ever insert edges that the validator's motion check accepted.

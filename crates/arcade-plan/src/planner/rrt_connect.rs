@@ -49,6 +49,11 @@ pub struct PlannerOptions {
     /// skipped before any motion check. `None` for plain RRT-Connect.
     /// Default: [`DynamicDomain::default`].
     pub dynamic_domain: Option<DynamicDomain>,
+    /// How many iterations the first validator of a staged plan
+    /// ([`Planner::plan_staged_into`], [`Planner::plan_lazy_staged_into`])
+    /// grows the trees before the second takes over. Default 5000: see the
+    /// [module docs](super) for what it measured.
+    pub first_stage_iterations: usize,
 }
 
 /// The radii of dynamic-domain sampling ([`PlannerOptions::dynamic_domain`]).
@@ -91,6 +96,7 @@ impl Default for PlannerOptions {
             initial_tree_capacity: 4096,
             balance_trees: true,
             dynamic_domain: Some(DynamicDomain::default()),
+            first_stage_iterations: 5000,
         }
     }
 }
@@ -445,9 +451,7 @@ impl Planner {
         goal: &[f64],
         validator: &V,
     ) -> Result<Solution, PlanError> {
-        let mut path = JointPath::with_capacity(self.dof(), 0);
-        let stats = self.plan_into(start, goal, validator, &mut path)?;
-        Ok(Solution { path, stats })
+        self.solution(|p, path| p.plan_into(start, goal, validator, path))
     }
 
     /// Plans from `start` to `goal` and writes the path into `path` (its
@@ -468,6 +472,79 @@ impl Planner {
         validator: &V,
         path: &mut JointPath,
     ) -> Result<PlanStats, PlanError> {
+        self.grow(start, goal, None::<(&V, usize)>, validator, path)
+    }
+
+    /// Runs `plan` into a new path: the `plan*` methods that return a
+    /// [`Solution`].
+    fn solution(
+        &mut self,
+        plan: impl FnOnce(&mut Self, &mut JointPath) -> Result<PlanStats, PlanError>,
+    ) -> Result<Solution, PlanError> {
+        let mut path = JointPath::with_capacity(self.dof(), 0);
+        let stats = plan(self, &mut path)?;
+        Ok(Solution { path, stats })
+    }
+
+    /// Plans from `start` to `goal` in two stages; see
+    /// [`plan_staged_into`](Self::plan_staged_into).
+    pub fn plan_staged<A, V>(
+        &mut self,
+        start: &[f64],
+        goal: &[f64],
+        first: &A,
+        validator: &V,
+    ) -> Result<Solution, PlanError>
+    where
+        A: StateValidator + ?Sized,
+        V: StateValidator + ?Sized,
+    {
+        self.solution(|p, path| p.plan_staged_into(start, goal, first, validator, path))
+    }
+
+    /// [`plan_into`](Self::plan_into) with the trees grown by `first` in the
+    /// first [`PlannerOptions::first_stage_iterations`] iterations and by
+    /// `validator` after them (the trees are kept). `first` must pass only
+    /// what `validator` passes (the spheres alone,
+    /// [`SpheresOnly`](crate::world::SpheresOnly), before the exact checker
+    /// decides what they flag, [`Confirmed`](crate::world::Confirmed)), so
+    /// that every edge of the path passed `validator` too: the guarantee is
+    /// `plan_into`'s with `validator`. Most problems are solved in the first
+    /// stage, without the second's cost; a start or goal near an obstacle,
+    /// or a passage that only the second finds free, still gets it. The
+    /// start, goal and direct edge are checked with `validator`; where
+    /// `first` rejects the start or the goal, `validator` grows the trees
+    /// from the first iteration. Errors as `plan_into`, and
+    /// [`PlanError::DimensionMismatch`] for a `first` of another dimension.
+    pub fn plan_staged_into<A, V>(
+        &mut self,
+        start: &[f64],
+        goal: &[f64],
+        first: &A,
+        validator: &V,
+        path: &mut JointPath,
+    ) -> Result<PlanStats, PlanError>
+    where
+        A: StateValidator + ?Sized,
+        V: StateValidator + ?Sized,
+    {
+        let k = self.options.first_stage_iterations;
+        self.grow(start, goal, Some((first, k)), validator, path)
+    }
+
+    /// [`plan_staged_into`](Self::plan_staged_into), `first` optional.
+    fn grow<A, V>(
+        &mut self,
+        start: &[f64],
+        goal: &[f64],
+        first: Option<(&A, usize)>,
+        validator: &V,
+        path: &mut JointPath,
+    ) -> Result<PlanStats, PlanError>
+    where
+        A: StateValidator + ?Sized,
+        V: StateValidator + ?Sized,
+    {
         let t0 = Instant::now();
         let dof = self.dof();
         check_config(start, dof, "the start configuration")?;
@@ -486,6 +563,10 @@ impl Planner {
         if !validator.is_valid(goal) {
             return Err(PlanError::InvalidGoal(InvalidState::InCollision));
         }
+        if let Some((f, _)) = first {
+            check_validator_dof(f.dof(), dof)?;
+        }
+        let first = first.filter(|(f, _)| f.is_valid(start) && f.is_valid(goal));
 
         path.reset(dof);
         if self.options.try_direct && validator.is_motion_valid(start, goal) {
@@ -558,7 +639,10 @@ impl Planner {
                 for ((s, lo), hi) in sample.iter_mut().zip(&*box_low).zip(&*box_high) {
                     *s = lo + rng.random::<f64>() * (hi - lo);
                 }
-                extension = extend(active, sample, step, range, dd, validator);
+                extension = match first {
+                    Some((f, k)) if iteration < k => extend(active, sample, step, range, dd, f),
+                    _ => extend(active, sample, step, range, dd, validator),
+                };
                 if !matches!(extension, Extension::Outside) {
                     break;
                 }
@@ -568,7 +652,11 @@ impl Planner {
             };
             // Connect the other tree to the new node.
             let target = active.node(new);
-            let Some(meet) = connect(other, target, step, range, validator) else {
+            let meet = match first {
+                Some((f, k)) if iteration < k => connect(other, target, step, range, f),
+                _ => connect(other, target, step, range, validator),
+            };
+            let Some(meet) = meet else {
                 continue;
             };
             let (start_end, goal_end) = if forward { (new, meet) } else { (meet, new) };
@@ -612,9 +700,7 @@ impl Planner {
         C: StateValidator + ?Sized,
         F: StateValidator + ?Sized,
     {
-        let mut path = JointPath::with_capacity(self.dof(), 0);
-        let stats = self.plan_lazy_into(start, goal, coarse, fine, &mut path)?;
-        Ok(Solution { path, stats })
+        self.solution(|p, path| p.plan_lazy_into(start, goal, coarse, fine, path))
     }
 
     /// Lazy motion checks: the direct edge (when
@@ -649,6 +735,66 @@ impl Planner {
         C: StateValidator + ?Sized,
         F: StateValidator + ?Sized,
     {
+        self.lazy(start, goal, None::<(&C, usize)>, coarse, fine, path)
+    }
+
+    /// Plans lazily in two stages; see
+    /// [`plan_lazy_staged_into`](Self::plan_lazy_staged_into).
+    pub fn plan_lazy_staged<A, C, F>(
+        &mut self,
+        start: &[f64],
+        goal: &[f64],
+        first: &A,
+        coarse: &C,
+        fine: &F,
+    ) -> Result<Solution, PlanError>
+    where
+        A: StateValidator + ?Sized,
+        C: StateValidator + ?Sized,
+        F: StateValidator + ?Sized,
+    {
+        self.solution(|p, path| p.plan_lazy_staged_into(start, goal, first, coarse, fine, path))
+    }
+
+    /// [`plan_lazy_into`](Self::plan_lazy_into) with the trees grown first
+    /// by `first` (which must pass only what `coarse` passes), then by
+    /// `coarse`, as [`plan_staged_into`](Self::plan_staged_into) does; the
+    /// path's edges are then checked, and re-planned, with `fine` as in
+    /// `plan_lazy_into`.
+    pub fn plan_lazy_staged_into<A, C, F>(
+        &mut self,
+        start: &[f64],
+        goal: &[f64],
+        first: &A,
+        coarse: &C,
+        fine: &F,
+        path: &mut JointPath,
+    ) -> Result<PlanStats, PlanError>
+    where
+        A: StateValidator + ?Sized,
+        C: StateValidator + ?Sized,
+        F: StateValidator + ?Sized,
+    {
+        let k = self.options.first_stage_iterations;
+        self.lazy(start, goal, Some((first, k)), coarse, fine, path)
+    }
+
+    /// [`plan_lazy_staged_into`](Self::plan_lazy_staged_into), `first`
+    /// optional.
+    fn lazy<A, C, F>(
+        &mut self,
+        start: &[f64],
+        goal: &[f64],
+        first: Option<(&A, usize)>,
+        coarse: &C,
+        fine: &F,
+        path: &mut JointPath,
+    ) -> Result<PlanStats, PlanError>
+    where
+        A: StateValidator + ?Sized,
+        C: StateValidator + ?Sized,
+        F: StateValidator + ?Sized,
+    {
         let t0 = Instant::now();
         check_validator_dof(fine.dof(), self.dof())?;
         let saved = self.options.clone();
@@ -666,7 +812,7 @@ impl Planner {
             }
             self.options.try_direct = false;
         }
-        let coarse_plan = self.plan_into(start, goal, coarse, path);
+        let coarse_plan = self.grow(start, goal, first, coarse, path);
         self.options = saved.clone();
         let mut stats = coarse_plan?;
         let bad: Vec<usize> = (0..path.len().saturating_sub(1))
