@@ -11,14 +11,23 @@
 //!    the same configurations: the trees' motions are checked with a coarse
 //!    one (e.g. [`Confirmed`](crate::world::Confirmed) every 0.1 rad instead
 //!    of every 0.01 rad), and only the edges of the path found with the fine
-//!    one; an edge that fails it is re-planned with the fine checks alone
-//!    between its two ends (and the whole problem is, if that fails). Most
+//!    one; an edge that fails it is re-planned between its two ends in the
+//!    same way (the fine checks alone for an edge of that re-plan that fails
+//!    them), and the whole problem with the fine checks alone if that
+//!    fails. Most
 //!    motions checked while the trees grow never reach the path, so most
 //!    fine points are never checked: on 60 MotionBenchMaker problems with
 //!    Fetch's official meshes (`mbm_bench --limit 15`, `--coarse-resolution
 //!    off` against 0.08 and 0.12 rad, two runs each), the median plan went
 //!    from 61-79 ms to 21-31 ms, every path valid at 0.01 rad. The result's
-//!    guarantee is `plan`'s with the fine validator.
+//!    guarantee is `plan`'s with the fine validator. Re-planning a rejected
+//!    edge lazily too, instead of with the fine checks alone (which were 10%
+//!    of the planning time in a `perf` profile of 120 of the problems with
+//!    staged plans, below), took the summed plan time of the 400 problems
+//!    (`mbm_bench --tabletop 0` with the meshes, two alternating runs of the
+//!    two builds) from 2876 / 2642 ms to 2243 / 2278 ms and the median from
+//!    1.74 / 1.72 ms to 1.68 / 1.62 ms (658 119 iterations against 651 774),
+//!    all 400 solved and valid.
 //!
 //!    [`Planner::plan_staged`] and [`Planner::plan_lazy_staged_into`] grow
 //!    the trees with a third, stricter validator first: the spheres alone

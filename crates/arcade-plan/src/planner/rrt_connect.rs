@@ -394,6 +394,9 @@ pub struct Planner {
     /// ([`Tree::domain_box`]).
     box_low: Vec<f64>,
     box_high: Vec<f64>,
+    /// Whether a lazy plan is re-planning an edge (whose own rejected
+    /// edges are then re-planned with the fine checks alone).
+    repairing: bool,
 }
 
 impl Planner {
@@ -412,6 +415,7 @@ impl Planner {
             step: vec![0.0; dof],
             box_low: vec![0.0; dof],
             box_high: vec![0.0; dof],
+            repairing: false,
             bounds,
             options,
         })
@@ -590,6 +594,7 @@ impl Planner {
             step,
             box_low,
             box_high,
+            repairing: _,
         } = self;
         start_tree.reset(start);
         goal_tree.reset(goal);
@@ -709,9 +714,11 @@ impl Planner {
     /// e.g. [`Confirmed`](crate::world::Confirmed) at 3x the resolution),
     /// and only the edges of the path found are checked with `fine`. An edge
     /// `fine` rejects (it grazes something between the coarse points) is
-    /// re-planned with `fine` between its two ends, and the sub-path spliced
-    /// in; if that fails, the whole problem is planned again with `fine`
-    /// alone, in the time left. Either way every edge of the result passed
+    /// re-planned between its two ends in the same way (trees with `coarse`,
+    /// their path's edges with `fine`, and an edge `fine` rejects there
+    /// re-planned with `fine` alone), and the sub-path spliced in; if that
+    /// fails, the whole problem is planned again with `fine` alone, in the
+    /// time left. Either way every edge of the result passed
     /// `fine.is_motion_valid`, as with [`plan_into`](Self::plan_into) on
     /// `fine`; most motions a planner checks are tree edges that never reach
     /// the path, so most of the fine points are never checked.
@@ -829,7 +836,7 @@ impl Planner {
             edges = bad.len(),
             "lazy plan: re-planning edges the fine check rejects"
         );
-        let result = self.repair(path, &bad, fine, t0, &mut stats);
+        let result = self.repair(path, &bad, first, coarse, fine, t0, &mut stats);
         let result = match result {
             Ok(()) => Ok(()),
             Err(_) => {
@@ -854,17 +861,26 @@ impl Planner {
         Ok(stats)
     }
 
-    /// Re-plans the edges `bad` of `path` with `fine` (see
-    /// [`plan_lazy_into`](Self::plan_lazy_into)); the options are restored
-    /// by the caller.
-    fn repair<F: StateValidator + ?Sized>(
+    /// Re-plans the edges `bad` of `path` (see
+    /// [`plan_lazy_into`](Self::plan_lazy_into)): lazily again, with the
+    /// same validators, and with `fine` alone within such a re-plan. The
+    /// options are restored by the caller.
+    #[allow(clippy::too_many_arguments)]
+    fn repair<A, C, F>(
         &mut self,
         path: &mut JointPath,
         bad: &[usize],
+        first: Option<(&A, usize)>,
+        coarse: &C,
         fine: &F,
         t0: Instant,
         stats: &mut PlanStats,
-    ) -> Result<(), PlanError> {
+    ) -> Result<(), PlanError>
+    where
+        A: StateValidator + ?Sized,
+        C: StateValidator + ?Sized,
+        F: StateValidator + ?Sized,
+    {
         let saved = self.options.clone();
         let dof = self.dof();
         let mut out = JointPath::with_capacity(dof, path.len());
@@ -882,7 +898,15 @@ impl Planner {
             self.options.try_direct = false;
             self.options.time_limit = saved.time_limit.map(|l| l.saturating_sub(t0.elapsed()));
             self.options.max_iterations = saved.max_iterations.saturating_sub(stats.iterations);
-            let s = match self.plan_into(a, b, fine, &mut sub) {
+            let replan = if self.repairing {
+                self.plan_into(a, b, fine, &mut sub)
+            } else {
+                self.repairing = true;
+                let r = self.lazy(a, b, first, coarse, fine, &mut sub);
+                self.repairing = false;
+                r
+            };
+            let s = match replan {
                 Ok(s) => s,
                 Err(e) => {
                     // What the failed re-plan used counts against the budget
