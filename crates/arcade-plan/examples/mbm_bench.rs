@@ -34,7 +34,7 @@
 //!   resolution): the joint step of the confirmed (and exact) validator's motion checks.
 //! - `--coarse-resolution RAD|off` (default 0.1): the joint step of the trees' motion
 //!   checks in lazy plans (with `--validator auto|confirmed`); `off` plans with
-//!   `Planner::plan` at the planning resolution throughout.
+//!   `Planner::plan_staged` at the planning resolution throughout.
 //! - `--first-stage-iterations N` (default: `PlannerOptions`' default, 5000): how many
 //!   iterations the spheres alone grow the trees before the confirmed validator takes over
 //!   (with `--validator auto|confirmed`); 0 checks with the confirmed validator throughout.
