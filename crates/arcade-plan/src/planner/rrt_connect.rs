@@ -570,7 +570,6 @@ impl Planner {
         if let Some((f, _)) = first {
             check_validator_dof(f.dof(), dof)?;
         }
-        let first = first.filter(|(f, _)| f.is_valid(start) && f.is_valid(goal));
 
         path.reset(dof);
         if self.options.try_direct && validator.is_motion_valid(start, goal) {
@@ -584,6 +583,9 @@ impl Planner {
                 direct: true,
             });
         }
+        // The first stage only where it runs at all, and only past the
+        // direct edge (which most generator segments take).
+        let first = first.filter(|&(f, k)| k > 0 && f.is_valid(start) && f.is_valid(goal));
 
         let Self {
             bounds,
