@@ -30,6 +30,10 @@
 //! - `--urdf FILE` / `--package-dir DIR` / `--srdf FILE`: another robot description
 //!   (e.g. the official Fetch) and its allowed-collision matrix.
 //! - `--time-limit-ms MS` (default 1000): per-plan limit; `--seed S` (default 0).
+//! - `--repeat N` (default 1): plan each MBM problem N times with the same seed (the same
+//!   plan every time) and report the least of the N times: for comparing two builds on a
+//!   machine whose run-to-run noise exceeds the difference (the later plans of a problem
+//!   find its data in the caches, so the times are lower than single plans).
 //! - `--planning-resolution RAD` (default 0.01, the exact checker's motion
 //!   resolution): the joint step of the confirmed (and exact) validator's motion checks.
 //! - `--coarse-resolution RAD|off` (default 0.1): the joint step of the trees' motion
@@ -101,6 +105,7 @@ struct Args {
     srdf: Option<PathBuf>,
     time_limit: Duration,
     seed: u64,
+    repeat: usize,
     resolution: Option<f64>,
     planning_resolution: f64,
     tabletop: usize,
@@ -145,6 +150,7 @@ fn parse_args() -> Result<Args, BoxError> {
         srdf: None,
         time_limit: Duration::from_millis(1000),
         seed: 0,
+        repeat: 1,
         resolution: None,
         planning_resolution: DEFAULT_MOTION_RESOLUTION_RAD,
         tabletop: 100,
@@ -175,6 +181,12 @@ fn parse_args() -> Result<Args, BoxError> {
                 a.time_limit = Duration::from_secs_f64(value()?.parse::<f64>()? / 1e3)
             }
             "--seed" => a.seed = value()?.parse()?,
+            "--repeat" => {
+                a.repeat = value()?.parse()?;
+                if a.repeat == 0 {
+                    return Err("--repeat must be at least 1".into());
+                }
+            }
             "--resolution" => a.resolution = Some(positive(&flag, value()?.parse()?)?),
             "--planning-resolution" => a.planning_resolution = positive(&flag, value()?.parse()?)?,
             "--tabletop" => a.tabletop = value()?.parse()?,
@@ -227,10 +239,11 @@ fn parse_args() -> Result<Args, BoxError> {
             "-h" | "--help" => {
                 println!(
                     "mbm_bench [--mbm-dir DIR] [--sets a,b] [--limit N] [--urdf FILE] [--package-dir DIR] \
-                     [--srdf FILE] [--time-limit-ms MS] [--seed S] [--planning-resolution RAD] \
+                     [--srdf FILE] [--time-limit-ms MS] [--seed S] [--repeat N] [--planning-resolution RAD] \
                      [--resolution RAD] [--validator auto|confirmed|fast|exact] [--fast-resolution RAD] \
                      [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--no-balance] [--no-dynamic-domain] [--dd-radius R] [--no-far-end-first] [--first-stage-iterations N] \
                      [--tabletop N] [--no-rates] [--conservatism N] [--json FILE]\n\
+                     --repeat: plan each MBM problem N times and report the least time (default 1); \
                      --planning-resolution: motion-check joint step of the confirmed/exact validator \
                      (default {DEFAULT_MOTION_RESOLUTION_RAD} rad); --resolution: joint step of the \
                      exact re-validation of every returned path (default: the planning validator's); \
@@ -601,27 +614,41 @@ fn plan_one(
             e.insert(Planner::new(bounds, options)?)
         }
     };
-    planner.set_seed(seed);
-    let t0 = Instant::now();
     let lazy = ["auto", "confirmed"].contains(&args.validator.as_str())
         && args
             .coarse_resolution
             .is_some_and(|c| c > confirmed.resolution_rad());
-    let result = match args.coarse_resolution {
-        Some(c) if lazy => {
-            let trees = confirmed
+    let trees = match args.coarse_resolution {
+        Some(c) if lazy => Some(
+            confirmed
                 .with_resolution(c)?
-                .with_far_end_first(args.far_end_first);
+                .with_far_end_first(args.far_end_first),
+        ),
+        _ => None,
+    };
+    let mut plan_once = || {
+        planner.set_seed(seed);
+        let t0 = Instant::now();
+        let result = match &trees {
             // The spheres alone grow the trees first (none with
             // `--first-stage-iterations 0`).
-            planner.plan_lazy_staged(&p.start, &p.goal, &trees.spheres_only(), &trees, validator)
-        }
-        _ if ["auto", "confirmed"].contains(&args.validator.as_str()) => {
-            planner.plan_staged(&p.start, &p.goal, &confirmed.spheres_only(), validator)
-        }
-        _ => planner.plan(&p.start, &p.goal, validator),
+            Some(trees) => {
+                planner.plan_lazy_staged(&p.start, &p.goal, &trees.spheres_only(), trees, validator)
+            }
+            None if ["auto", "confirmed"].contains(&args.validator.as_str()) => {
+                planner.plan_staged(&p.start, &p.goal, &confirmed.spheres_only(), validator)
+            }
+            None => planner.plan(&p.start, &p.goal, validator),
+        };
+        (result, t0.elapsed().as_secs_f64())
     };
-    let plan_s = t0.elapsed().as_secs_f64();
+    // The least of `--repeat` times (the same seed, so the same plan).
+    let (mut result, mut plan_s) = plan_once();
+    for _ in 1..args.repeat {
+        let (again, s) = plan_once();
+        result = again;
+        plan_s = plan_s.min(s);
+    }
     let mut sol = match result {
         Ok(s) => s,
         Err(e) => {

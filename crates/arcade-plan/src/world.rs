@@ -110,9 +110,12 @@ impl World {
     /// Whether the fast checker is asked first is decided on the first call,
     /// by timing both ways on a few motions of this world (see
     /// [`World::spheres_pay_off`]), and then kept up to date: one motion in
-    /// 64 (per thread; one in 512 once one way has taken under a quarter of
-    /// the other's time) is checked both ways and timed, and the others go the
-    /// way that took less time on those samples (the validator's own
+    /// 64 (per thread; sparser as one way leads, so that the samples' double
+    /// work stays near 3 % of the checking time) is
+    /// checked both ways and timed, and the others go the spheres first
+    /// unless the exact checker alone took under half their time on those
+    /// samples (a sample favours the way in use, whose data are in the
+    /// caches; the validator's own
     /// workload: near a shelf or the torso the spheres flag more than on the
     /// calibration's free-space motions; on one MotionBenchMaker problem the
     /// spheres first took over 1 s where the exact checker alone took
@@ -315,12 +318,45 @@ struct MotionTiming {
     exact_ns: AtomicU64,
 }
 
-/// One motion in this many (per thread) is checked both ways and timed...
+/// One motion in this many (per thread) is checked both ways and timed
+/// while either way has no samples yet, and at least this often after.
 const ADAPT_EVERY: u32 = 64;
-/// ...and one in this many once one way has taken under a quarter of the
-/// other's time on the samples so far (the samples' double work then costs
-/// more than a late switch would).
-const ADAPT_EVERY_CLEAR: u32 = 512;
+/// Once both ways have samples, one motion in `r * ADAPT_BUDGET` (rounded
+/// up to a power of two, within [`ADAPT_EVERY`] and [`ADAPT_EVERY_MAX`]) is
+/// sampled, `r` the ratio of the slower way's time to the faster's: a
+/// sample costs the slower way's time on top of the motion, about `r`
+/// motions' worth, so the samples cost about `1 / ADAPT_BUDGET` (3 %) of
+/// the checking time whatever the ratio.
+const ADAPT_BUDGET: f64 = 32.0;
+/// The sparsest sampling (a world whose slower way takes 500 times the
+/// faster's).
+const ADAPT_EVERY_MAX: u32 = 16384;
+
+/// The exact checker alone takes over only where the samples show the
+/// spheres first taking more than this many times its time. A sample runs
+/// the way in use with its data in the caches and the other way without,
+/// which favours the way in use: with the faster way on the plain sums
+/// (a factor of 1), the exact checker alone kept
+/// `bookshelf_small_fetch/0060` (official meshes) for all 118 samples and
+/// took 95.8 ms, where the spheres first throughout took 38.0 ms; its
+/// samples summed to 1.98 ms with the spheres first against 1.55 ms.
+const EXACT_LEAD: u64 = 2;
+
+/// How often motions are sampled with `ts` and `te` nanoseconds of samples
+/// so far (see [`ADAPT_BUDGET`]).
+fn adapt_every(ts: u64, te: u64) -> u32 {
+    let (lo, hi) = (ts.min(te), ts.max(te));
+    if lo == 0 {
+        return ADAPT_EVERY;
+    }
+    let wanted = (hi as f64 / lo as f64 * ADAPT_BUDGET).ceil();
+    if wanted >= f64::from(ADAPT_EVERY_MAX) {
+        return ADAPT_EVERY_MAX;
+    }
+    (wanted as u32)
+        .next_power_of_two()
+        .clamp(ADAPT_EVERY, ADAPT_EVERY_MAX)
+}
 
 thread_local! {
     static ADAPT_COUNTER: std::cell::Cell<u32> = const { std::cell::Cell::new(0) };
@@ -572,9 +608,10 @@ impl StateValidator for Confirmed<'_> {
                 self.motion_exact_alone(a, b)
             };
         };
-        // Every ADAPT_EVERY-th motion of a thread (ADAPT_EVERY_CLEAR-th once
-        // one way clearly leads) is checked both ways, timed (in turn which
-        // way first); the others go the way that took less time over those
+        // Every `adapt_every`-th motion of a thread (sparser as one way
+        // leads) is checked both ways, timed (in turn which
+        // way first); the others go the spheres first unless the exact
+        // checker alone took under 1 / EXACT_LEAD of their time over those
         // samples so far (until there are some: the choice of
         // `World::planning_validator`). Both ways give the same answer.
         let n = ADAPT_COUNTER.with(|c| {
@@ -586,12 +623,7 @@ impl StateValidator for Confirmed<'_> {
             timing.spheres_ns.load(Ordering::Relaxed),
             timing.exact_ns.load(Ordering::Relaxed),
         );
-        let clear = ts.min(te) > 0 && ts.max(te) / 4 > ts.min(te);
-        let every = if clear {
-            ADAPT_EVERY_CLEAR
-        } else {
-            ADAPT_EVERY
-        };
+        let every = adapt_every(ts, te);
         if n.is_multiple_of(every) {
             let spheres_then_exact = (n / every).is_multiple_of(2);
             let t0 = Instant::now();
@@ -624,7 +656,7 @@ impl StateValidator for Confirmed<'_> {
         let spheres = if ts == 0 && te == 0 {
             self.spheres
         } else {
-            ts <= te
+            ts <= te.saturating_mul(EXACT_LEAD)
         };
         if spheres {
             self.motion_spheres_first(a, b)
@@ -635,5 +667,46 @@ impl StateValidator for Confirmed<'_> {
 
     fn motion_resolution(&self) -> Option<f64> {
         Some(self.resolution_rad)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sampling_thins_with_the_lead_and_keeps_the_double_work_near_its_budget() {
+        // No samples of one way yet: the densest sampling.
+        assert_eq!(adapt_every(0, 0), ADAPT_EVERY);
+        assert_eq!(adapt_every(0, 5_000), ADAPT_EVERY);
+        assert_eq!(adapt_every(7_000, 0), ADAPT_EVERY);
+        let mut last = 0;
+        for ratio in [
+            1.0, 1.5, 2.0, 3.9, 4.0, 10.0, 33.3, 100.0, 499.0, 2_000.0, 1e6,
+        ] {
+            let (fast, slow) = (1_000u64, (1_000.0 * ratio) as u64);
+            let every = adapt_every(fast, slow);
+            // Symmetric in which way leads.
+            assert_eq!(every, adapt_every(slow, fast), "ratio {ratio}");
+            assert!(every.is_power_of_two(), "ratio {ratio}: {every}");
+            assert!((ADAPT_EVERY..=ADAPT_EVERY_MAX).contains(&every));
+            assert!(every >= last, "ratio {ratio}: {every} after {last}");
+            last = every;
+            // A sample costs about `ratio` motions: their share of the
+            // checking time is at most the budget's (below the sparsest
+            // sampling), and not below half of it unless the interval is
+            // at a bound.
+            let share = ratio / f64::from(every);
+            if every < ADAPT_EVERY_MAX {
+                assert!(
+                    share <= 1.0 / ADAPT_BUDGET + 1e-12,
+                    "ratio {ratio}: {share}"
+                );
+            }
+            if every > ADAPT_EVERY && every < ADAPT_EVERY_MAX {
+                assert!(share > 0.5 / ADAPT_BUDGET, "ratio {ratio}: {share}");
+            }
+        }
+        assert_eq!(adapt_every(1, u64::MAX), ADAPT_EVERY_MAX);
     }
 }
