@@ -95,8 +95,8 @@
 //!   (`[f32; L]` arrays the compiler vectorises) compiled four ways: `L = 1`
 //!   (scalar, [`StateValidator::is_valid`]), `L = 8` portable, `L = 8` under
 //!   AVX2+FMA and `L = 16` under AVX-512F, chosen at run time with
-//!   `is_x86_feature_detected!` (motion checks default to the 8-lane AVX2
-//!   kernel, [`Kernel::best_for_motions`]). Every kernel evaluates the same arithmetic
+//!   `is_x86_feature_detected!` (motion checks too default to the widest,
+//!   [`Kernel::best_for_motions`]). Every kernel evaluates the same arithmetic
 //!   per lane (no FMA contraction), and a lane's answer never depends on the
 //!   other lanes, so all kernels give identical answers (tested).
 //! - **Raked edge check** ([`StateValidator::is_motion_valid`]): the segment
@@ -284,20 +284,20 @@ impl Kernel {
         }
     }
 
-    /// The kernel motion checks use by default: 8 lanes under AVX2 where
-    /// available (else [`Kernel::best`]). Raked edge points are spread along
-    /// the edge, so the lanes of one call need different parts of the
-    /// hierarchy; with 16 lanes the union of what they need grows. Measured
-    /// on the project's AVX-512 machine (`mbm_bench --kernel`, 400
-    /// MotionBenchMaker Fetch problems, planning validator at 0.01 rad): AVX2
-    /// planned in a median 200 ms and solved 192, AVX-512 291 ms and 170;
-    /// table-top edges 25 us against 23 us.
+    /// The kernel motion checks use by default: [`Kernel::best`], the
+    /// widest. Raked edge points are spread along the edge, so the lanes of
+    /// one call need different parts of the hierarchy, and with 16 lanes the
+    /// union of what they need grows: while the distance fields' bounds were
+    /// read lane by lane, AVX2 was the faster for motions. With the fields
+    /// read by one gather instruction (AVX-512 gained 1.5x in rate, AVX2
+    /// 1.2x), AVX-512 is, on the project's AVX-512 machine (`mbm_bench
+    /// --repeat 3`, 400 MotionBenchMaker Fetch problems with the official
+    /// meshes, alternating runs): median plan 1.15 / 1.17 ms against 1.23 /
+    /// 1.24 ms with AVX2, median shortcut 4.0 / 4.1 against 4.8 ms, table-top
+    /// plans 13 / 14 us against 16 us; the summed plan time of the 400 is 4 %
+    /// higher (the bookshelves, 5 %).
     pub fn best_for_motions() -> Kernel {
-        if Kernel::Avx2.is_available() {
-            Kernel::Avx2
-        } else {
-            Kernel::best()
-        }
+        Kernel::best()
     }
 
     /// The widest available multi-lane kernel.
@@ -1836,7 +1836,7 @@ impl FastChecker {
                     });
                     // The link's bound and its clusters against the coarse level
                     // first (it stays in the cache), then the fine one.
-                    let m = pack::<L, W>(&sdf_lanes::<L, true>(
+                    let m = pack::<L, W>(&sdf_lanes::<L, true, W>(
                         o,
                         frame.as_ref(),
                         &b[0],
@@ -1858,7 +1858,7 @@ impl FastChecker {
                         } else {
                             let w = &ws.cworld[3 * (nc + sj)..3 * (nc + sj) + 3];
                             let r = self.supers[sj].bound[3];
-                            m & pack::<L, W>(&sdf_lanes::<L, true>(o, f, &w[0], &w[1], &w[2], r))
+                            m & pack::<L, W>(&sdf_lanes::<L, true, W>(o, f, &w[0], &w[1], &w[2], r))
                         };
                         if !needs::<REPORT>(ms, *hit) {
                             continue;
@@ -1872,12 +1872,14 @@ impl FastChecker {
                                 &ws.cworld[3 * ci + 2],
                             );
                             let mc = ms
-                                & pack::<L, W>(&sdf_lanes::<L, true>(o, f, cx, cy, cz, c.bound[3]));
+                                & pack::<L, W>(&sdf_lanes::<L, true, W>(
+                                    o, f, cx, cy, cz, c.bound[3],
+                                ));
                             if !needs::<REPORT>(mc, *hit) {
                                 continue;
                             }
                             let mc = mc
-                                & pack::<L, W>(&sdf_lanes::<L, false>(
+                                & pack::<L, W>(&sdf_lanes::<L, false, W>(
                                     o, f, cx, cy, cz, c.bound[3],
                                 ));
                             if !needs::<REPORT>(mc, *hit) {
@@ -1886,7 +1888,7 @@ impl FastChecker {
                             self.ensure_cluster(li, ci, &mut ws);
                             let mut acc = [f32::INFINITY; L];
                             for si in c.spheres.clone() {
-                                let t = sdf_lanes::<L, false>(
+                                let t = sdf_lanes::<L, false, W>(
                                     o,
                                     f,
                                     &ws.world[3 * si],
@@ -2797,7 +2799,7 @@ fn min_lanes<const L: usize>(acc: &mut [f32; L], t: &[f32; L]) {
 /// against a distance field in the frame `frame` (`[r00..r22, tx, ty, tz]`
 /// lanes; `None`: the base frame): the field's lower bound less `r`.
 #[inline(always)]
-fn sdf_lanes<const L: usize, const COARSE: bool>(
+fn sdf_lanes<const L: usize, const COARSE: bool, const W: u8>(
     o: &SdfObs,
     frame: Option<&[[f32; L]; 12]>,
     x: &[f32; L],
@@ -2815,13 +2817,13 @@ fn sdf_lanes<const L: usize, const COARSE: bool>(
                 pz[l] = f[2][l] * dx + f[5][l] * dy + f[8][l] * dz;
             }
             if COARSE {
-                o.sdf.coarse_bounds::<L>(&px, &py, &pz)
+                o.sdf.coarse_bounds::<L, W>(&px, &py, &pz)
             } else {
-                o.sdf.lower_bounds::<L>(&px, &py, &pz)
+                o.sdf.lower_bounds::<L, W>(&px, &py, &pz)
             }
         }
-        None if COARSE => o.sdf.coarse_bounds::<L>(x, y, z),
-        None => o.sdf.lower_bounds::<L>(x, y, z),
+        None if COARSE => o.sdf.coarse_bounds::<L, W>(x, y, z),
+        None => o.sdf.lower_bounds::<L, W>(x, y, z),
     };
     for v in &mut m {
         *v -= r;

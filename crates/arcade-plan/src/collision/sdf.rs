@@ -46,6 +46,17 @@
 //! conversion and compares per lane), and a 16-lane fine lookup took 50 ns
 //! under AVX-512 and 29 ns per 8 lanes under AVX2 against 13 and 12 ns now
 //! (a throwaway micro-benchmark on a 591 KB field, alternating builds).
+//! The stored bounds are then read lane by lane, except in the AVX2 and
+//! AVX-512 kernels, which read them with one gather instruction (32-bit
+//! words at 2-byte steps, the upper half masked off; each level ends with
+//! a spare element so that the last word lies within it). Reading lane by
+//! lane cost a scalar load, conversion and store per lane and a vector
+//! reload: in a `perf` profile of the AVX-512 kernel over a table, the
+//! fields' lookups took 69 % of its time, most of it there. With the
+//! gathers the fast checker's rate over a table with the official meshes
+//! went from 1.3 to 2.0 M configurations per second (mixed) and from 2.1
+//! to 3.4 (free) under AVX-512, and 1.2x under AVX2 (`mbm_bench --rates`,
+//! alternating builds); the values read are the same (tested).
 //!
 //! Building: grid points are filled in blocks of 4 x 4 x 4; parry is asked
 //! at a block's centre `c`, and where that distance exceeds the block's
@@ -285,8 +296,9 @@ impl Sdf {
             })
             .collect();
         // Blocks are bricks: block `b` of the parallel fill is brick `b`.
-        let coarse = values.iter().map(|b| b[0]).collect();
-        let d: Vec<u16> = values.into_iter().flatten().collect();
+        // Each level ends with a spare element (see `Sdf::gather`).
+        let coarse = values.iter().map(|b| b[0]).chain([0]).collect();
+        let d: Vec<u16> = values.into_iter().flatten().chain([0]).collect();
         let step = [g as f32, (g * BLOCK as f64) as f32];
         Some(Sdf {
             origin: origin.map(|v| v as f32),
@@ -305,7 +317,7 @@ impl Sdf {
     /// A lower bound on the distance from `p` (group frame) to the geometry.
     #[cfg(test)]
     pub(crate) fn lower_bound(&self, p: [f32; 3]) -> f32 {
-        self.lower_bounds::<1>(&[p[0]], &[p[1]], &[p[2]])[0]
+        self.lower_bounds::<1, 0>(&[p[0]], &[p[1]], &[p[2]])[0]
     }
 
     /// [`Sdf::lower_bound`] of `L` points (group frame) at once: the
@@ -313,30 +325,34 @@ impl Sdf {
     /// compiler vectorises: nearest grid point and box bound; the gather;
     /// the bound).
     #[inline(always)]
-    pub(crate) fn lower_bounds<const L: usize>(
+    pub(crate) fn lower_bounds<const L: usize, const W: u8>(
         &self,
         x: &[f32; L],
         y: &[f32; L],
         z: &[f32; L],
     ) -> [f32; L] {
-        self.bounds_at::<L, false>(x, y, z)
+        self.bounds_at::<L, false, W>(x, y, z)
     }
 
     /// Weaker lower bounds than [`Sdf::lower_bounds`] from the coarse level
     /// (the nearest of the points 4 cm apart): about 3.5 cm weaker at worst,
     /// and their points stay in the cache.
     #[inline(always)]
-    pub(crate) fn coarse_bounds<const L: usize>(
+    pub(crate) fn coarse_bounds<const L: usize, const W: u8>(
         &self,
         x: &[f32; L],
         y: &[f32; L],
         z: &[f32; L],
     ) -> [f32; L] {
-        self.bounds_at::<L, true>(x, y, z)
+        self.bounds_at::<L, true, W>(x, y, z)
     }
 
+    /// `W` names the instruction set the caller is compiled for (as the
+    /// fast checker's `pack`): 1 AVX2 (`L = 8`) and 2 AVX-512F (`L = 16`)
+    /// read the stored bounds with one gather instruction, the others lane
+    /// by lane; the values are the same.
     #[inline(always)]
-    fn bounds_at<const L: usize, const COARSE: bool>(
+    fn bounds_at<const L: usize, const COARSE: bool, const W: u8>(
         &self,
         x: &[f32; L],
         y: &[f32; L],
@@ -376,21 +392,87 @@ impl Sdf {
             }
         }
         let q = QUANTUM_M as f32;
-        let mut d = [0.0f32; L];
+        let mut index = [0i32; L];
         for l in 0..L {
-            let v = if COARSE {
-                self.coarse.get(brick[l] as usize)
+            index[l] = if COARSE {
+                brick[l]
             } else {
-                self.d.get(brick[l] as usize * BRICK + within[l] as usize)
+                brick[l] * BRICK as i32 + within[l]
             };
-            d[l] = v.map_or(0.0, |&v| f32::from(v) * q);
         }
+        let d = self.gather::<L, COARSE, W>(&index).map(|v| v * q);
         let mut out = [0.0f32; L];
         for l in 0..L {
             let grid = d[l] - e2[l].sqrt();
             // The box bound in f32: shrink by a relative ulp-scale slack.
             let boxed = box2[l].sqrt() * (1.0 - 1e-6) - 1e-6;
             out[l] = grid.max(boxed);
+        }
+        out
+    }
+}
+
+impl Sdf {
+    /// The stored bounds (in [`QUANTUM_M`] steps) at `index` of the fine
+    /// level (`COARSE` false) or the coarse one. An index beyond the level
+    /// reads 0 (the grid's clamping keeps every index within it). `W` as in
+    /// [`Sdf::bounds_at`]: a gather of 32-bit words at 2-byte steps, the
+    /// upper half masked off (each level holds a spare element at its end, so
+    /// that the last one's word lies within it), and every index clamped
+    /// to the level (where the lane-by-lane way reads 0: never, as above).
+    #[inline(always)]
+    fn gather<const L: usize, const COARSE: bool, const W: u8>(
+        &self,
+        index: &[i32; L],
+    ) -> [f32; L] {
+        let level = if COARSE { &self.coarse } else { &self.d };
+        // The stored values, without the spare element.
+        let len = level.len().saturating_sub(1);
+        #[cfg(target_arch = "x86_64")]
+        if len > 0 && len <= i32::MAX as usize {
+            use std::arch::x86_64::*;
+            let last = (len - 1) as i32;
+            if W == 1 && L == 8 {
+                let mut out = [0.0f32; L];
+                // SAFETY: W = 1 is only instantiated inside the fast
+                // checker's AVX2 kernel, run only where AVX2 was detected;
+                // `index` and `out` hold 8 lanes. Each index is clamped to
+                // `[0, len - 1]`, and a word at `2 * i` bytes ends at most at
+                // `2 * len + 2` bytes, within the level's `len + 1` u16s.
+                unsafe {
+                    let i = _mm256_loadu_si256(index.as_ptr().cast());
+                    let i = _mm256_min_epi32(
+                        _mm256_max_epi32(i, _mm256_setzero_si256()),
+                        _mm256_set1_epi32(last),
+                    );
+                    let w = _mm256_i32gather_epi32::<2>(level.as_ptr().cast(), i);
+                    let v = _mm256_and_si256(w, _mm256_set1_epi32(0xffff));
+                    _mm256_storeu_ps(out.as_mut_ptr(), _mm256_cvtepi32_ps(v));
+                }
+                return out;
+            }
+            if W == 2 && L == 16 {
+                let mut out = [0.0f32; L];
+                // SAFETY: as above, inside the AVX-512F kernel; 16 lanes.
+                unsafe {
+                    let i = _mm512_loadu_si512(index.as_ptr().cast());
+                    let i = _mm512_min_epi32(
+                        _mm512_max_epi32(i, _mm512_setzero_si512()),
+                        _mm512_set1_epi32(last),
+                    );
+                    let w = _mm512_i32gather_epi32::<2>(i, level.as_ptr().cast());
+                    let v = _mm512_and_si512(w, _mm512_set1_epi32(0xffff));
+                    _mm512_storeu_ps(out.as_mut_ptr(), _mm512_cvtepi32_ps(v));
+                }
+                return out;
+            }
+        }
+        let mut out = [0.0f32; L];
+        for l in 0..L {
+            out[l] = usize::try_from(index[l])
+                .ok()
+                .filter(|&i| i < len)
+                .map_or(0.0, |i| f32::from(level[i]));
         }
         out
     }
@@ -460,7 +542,7 @@ mod tests {
                 let b = f64::from(field.lower_bound(p.map(|v| v as f32)));
                 assert!(b <= d + 1e-6, "bound {b} above the distance {d} at {p:?}");
                 let [x, y, z] = p.map(|v| [v as f32]);
-                let c = f64::from(field.coarse_bounds::<1>(&x, &y, &z)[0]);
+                let c = f64::from(field.coarse_bounds::<1, 0>(&x, &y, &z)[0]);
                 assert!(
                     c <= d + 1e-6,
                     "coarse bound {c} above the distance {d} at {p:?}"
@@ -479,5 +561,88 @@ mod tests {
             worst_coarse > worst && worst_coarse <= 4.0 * 3f64.sqrt() * SPACING_M + 1e-4,
             "{worst_coarse}"
         );
+    }
+
+    /// Both levels' bounds, 8 and 16 lanes at once, the way `W` reads them.
+    #[cfg(target_arch = "x86_64")]
+    fn lanes_of<const L: usize, const W: u8>(sdf: &Sdf, p: &[[f32; 3]]) -> Vec<[f32; 2]> {
+        p.chunks_exact(L)
+            .flat_map(|c| {
+                let [x, y, z] = [0, 1, 2].map(|k| std::array::from_fn::<f32, L, _>(|l| c[l][k]));
+                let fine = sdf.lower_bounds::<L, W>(&x, &y, &z);
+                let coarse = sdf.coarse_bounds::<L, W>(&x, &y, &z);
+                (0..L).map(move |l| [fine[l], coarse[l]])
+            })
+            .collect()
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn avx2_lanes(sdf: &Sdf, p: &[[f32; 3]]) -> Vec<[f32; 2]> {
+        lanes_of::<8, 1>(sdf, p)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    fn avx512_lanes(sdf: &Sdf, p: &[[f32; 3]]) -> Vec<[f32; 2]> {
+        lanes_of::<16, 2>(sdf, p)
+    }
+
+    /// The AVX2 and AVX-512 gathers read the same bounds as the lane-by-lane
+    /// way, bit for bit, at points in the grid, at its edges, far outside it
+    /// (clamped to its faces) and at NaN.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_gathers_read_what_the_lanes_read() {
+        // Two shapes, so that between them the grid's bound exceeds the box's.
+        let shapes = vec![
+            GroupShape {
+                pose: Pose::translation(0.15, -0.02, 0.1),
+                shape: SharedShape::cuboid(0.05, 0.04, 0.09),
+                surface: false,
+            },
+            GroupShape {
+                pose: Pose::translation(-0.15, 0.05, -0.05),
+                shape: SharedShape::ball(0.06),
+                surface: false,
+            },
+        ];
+        let sdf = Sdf::build(&shapes, Grid::around(&shapes).unwrap()).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut p: Vec<[f32; 3]> = (0..4096)
+            .map(|_| [0; 3].map(|_| rng.random_range(-0.3f32..0.3)))
+            .collect();
+        p.extend([
+            [1e4, -1e4, 0.0],
+            [f32::NAN, 0.0, 0.0],
+            [0.0, f32::INFINITY, 0.0],
+        ]);
+        p.extend(std::iter::repeat_n([-50.0, 50.0, -50.0], 13));
+        assert_eq!(p.len() % 16, 0);
+        let bits = |v: Vec<[f32; 2]>| v.iter().map(|b| b.map(f32::to_bits)).collect::<Vec<_>>();
+        let lanes = bits(lanes_of::<1, 0>(&sdf, &p));
+        // Many points lie where the grid's bound exceeds the box's.
+        let box_bound = |q: &[f32; 3]| {
+            let out2: f32 = (0..3)
+                .map(|k| (sdf.lo[k] - q[k]).max(q[k] - sdf.hi[k]).max(0.0).powi(2))
+                .sum();
+            out2.sqrt()
+        };
+        let from_grid = p
+            .iter()
+            .zip(&lanes)
+            .filter(|(q, b)| f32::from_bits(b[0]) > box_bound(q) + 1e-3)
+            .count();
+        assert!(from_grid > 1000, "{from_grid}");
+        assert_eq!(bits(lanes_of::<8, 0>(&sdf, &p)), lanes);
+        if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
+        {
+            // SAFETY: AVX2 and FMA were detected.
+            assert_eq!(bits(unsafe { avx2_lanes(&sdf, &p) }), lanes);
+        }
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: AVX-512F was detected.
+            assert_eq!(bits(unsafe { avx512_lanes(&sdf, &p) }), lanes);
+        }
     }
 }
