@@ -410,9 +410,7 @@ impl Sdf {
         }
         out
     }
-}
 
-impl Sdf {
     /// The stored bounds (in [`QUANTUM_M`] steps) at `index` of the fine
     /// level (`COARSE` false) or the coarse one. An index beyond the level
     /// reads 0 (the grid's clamping keeps every index within it). `W` as in
@@ -563,7 +561,7 @@ mod tests {
         );
     }
 
-    /// Both levels' bounds, 8 and 16 lanes at once, the way `W` reads them.
+    /// Both levels' bounds at `p`, `L` points at a time, read the way `W` reads them.
     #[cfg(target_arch = "x86_64")]
     fn lanes_of<const L: usize, const W: u8>(sdf: &Sdf, p: &[[f32; 3]]) -> Vec<[f32; 2]> {
         p.chunks_exact(L)
