@@ -51,7 +51,9 @@
 //!   spheres first, `exact` the exact checker alone, `fast` the spheres alone;
 //!   `--fast-resolution RAD`: the fast checker's own edge resolution (used by `--validator fast`);
 //!   `--kernel scalar|portable|avx2|avx512`: the fast checker's kernel for motions and batches
-//!   (default: the widest this CPU runs; answers are the same for every kernel).
+//!   (default: the widest this CPU runs; answers are the same for every kernel);
+//!   `--no-clear-tables`: the fast checker without its clearance tables (links near a rigid
+//!   group always look the group's distance field up).
 //! - `--tabletop N` (default 100; 0 skips): table-top problems from the embedded task scenes.
 //! - `--rates` / `--no-rates`: collision checks per second (on by default).
 //! - `--conservatism N` (default 0: off): how conservative the fast checker is in the worlds
@@ -121,6 +123,7 @@ struct Args {
     dynamic_domain: Option<DynamicDomain>,
     far_end_first: bool,
     conservatism: usize,
+    clear_tables: bool,
 }
 
 /// How the checkers of every world are built.
@@ -128,6 +131,7 @@ struct Checkers {
     fast_resolution: Option<f64>,
     planning_resolution: f64,
     kernel: Option<Kernel>,
+    clear_tables: bool,
 }
 
 impl Args {
@@ -136,6 +140,7 @@ impl Args {
             fast_resolution: self.fast_resolution,
             planning_resolution: self.planning_resolution,
             kernel: self.kernel,
+            clear_tables: self.clear_tables,
         }
     }
 }
@@ -166,6 +171,7 @@ fn parse_args() -> Result<Args, BoxError> {
         dynamic_domain: PlannerOptions::default().dynamic_domain,
         far_end_first: true,
         conservatism: 0,
+        clear_tables: true,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -206,6 +212,7 @@ fn parse_args() -> Result<Args, BoxError> {
                 dd.min_radius = dd.min_radius.min(radius);
             }
             "--no-far-end-first" => a.far_end_first = false,
+            "--no-clear-tables" => a.clear_tables = false,
             "--first-stage-iterations" => a.first_stage_iterations = value()?.parse()?,
             "--conservatism" => a.conservatism = value()?.parse()?,
             "--rates" => a.rates = true,
@@ -241,7 +248,7 @@ fn parse_args() -> Result<Args, BoxError> {
                     "mbm_bench [--mbm-dir DIR] [--sets a,b] [--limit N] [--urdf FILE] [--package-dir DIR] \
                      [--srdf FILE] [--time-limit-ms MS] [--seed S] [--repeat N] [--planning-resolution RAD] \
                      [--resolution RAD] [--validator auto|confirmed|fast|exact] [--fast-resolution RAD] \
-                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--no-balance] [--no-dynamic-domain] [--dd-radius R] [--no-far-end-first] [--first-stage-iterations N] \
+                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--no-balance] [--no-dynamic-domain] [--dd-radius R] [--no-far-end-first] [--no-clear-tables] [--first-stage-iterations N] \
                      [--tabletop N] [--no-rates] [--conservatism N] [--json FILE]\n\
                      --repeat: plan each MBM problem N times and report the least time (default 1); \
                      --planning-resolution: motion-check joint step of the confirmed/exact validator \
@@ -253,7 +260,8 @@ fn parse_args() -> Result<Args, BoxError> {
                      the trees take turns instead of the smaller one extending; --no-dynamic-domain: plain \
                      RRT-Connect sampling; --dd-radius: the dynamic-domain radius of a node whose extension \
                      failed (default: DynamicDomain's default); --no-far-end-first: the trees' \
-                     motions do not test their far end before the other points; --first-stage-iterations: \
+                     motions do not test their far end before the other points; --no-clear-tables: the fast \
+                     checker without its clearance tables; --first-stage-iterations: \
                      how many iterations the spheres alone grow the trees before the confirmed \
                      validator takes over (default: PlannerOptions' default; 0: confirmed throughout)"
                 );
@@ -557,6 +565,7 @@ fn make_world_at_default(
             .fast_resolution
             .unwrap_or(FastOptions::default().resolution_rad),
         kernel: cfg.kernel,
+        clear_tables: cfg.clear_tables,
         ..FastOptions::default()
     };
     let acm = match acm {

@@ -718,3 +718,63 @@ fn a_scene_touching_the_base_invalidates_everything_unless_allowed() {
     );
     assert!(fast.is_valid(&c.mid_configuration()));
 }
+
+/// The clearance tables (links near the torso look up where they are clear
+/// of it) only drop false alarms: with them the fast checker flags a subset
+/// of what it flags without them, still every collision the independent
+/// exact check finds, and fewer configurations, on random configurations
+/// and on ones with the arm swung in by the body.
+#[test]
+fn clearance_tables_only_drop_false_alarms() {
+    let robot = fetch().expect("fetch");
+    let model = SphereModel::from_robot(&robot, &SphereOptions::default()).expect("model");
+    let allowed = acm(&robot, &model);
+    let allowed_set: HashSet<(String, String)> = allowed.iter().cloned().collect();
+    let scene = Scene::default();
+    let exact = Exact::new(&robot, &scene);
+    let mut rng = ChaCha8Rng::seed_from_u64(43);
+    for group in ["arm", "arm_with_torso"] {
+        let c = chain(&robot, group);
+        let build = |clear_tables| {
+            let options = FastOptions {
+                clear_tables,
+                ..FastOptions::default()
+            };
+            FastChecker::new(&robot, &c, &model, &scene, &allowed, &options).expect("fast")
+        };
+        let (with, without) = (build(true), build(false));
+        let names: Vec<&str> = c.joints().iter().map(|j| j.name.as_str()).collect();
+        let (mut dropped, mut hits, mut n) = (0usize, 0usize, 0usize);
+        for i in 0..6000 {
+            let mut q = common::random_q(&c, &mut rng);
+            if i % 2 == 0 {
+                // The upper arm swung in by the torso.
+                for (k, name) in names.iter().enumerate() {
+                    if *name == "shoulder_pan_joint" {
+                        q[k] = rng.random_range(1.2..1.6) * if rng.random() { 1.0 } else { -1.0 };
+                    }
+                }
+            }
+            let e = !exact
+                .contacts(&poses(&robot, &c, &q), &allowed_set)
+                .is_empty();
+            let (f, g) = (!with.is_valid(&q), !without.is_valid(&q));
+            assert!(
+                !e || f,
+                "{group}: exact contact at {q:?}, free with the tables"
+            );
+            assert!(!f || g, "{group}: flagged with the tables only at {q:?}");
+            dropped += usize::from(g && !f);
+            hits += usize::from(e);
+            n += 1;
+        }
+        println!(
+            "{group}: {n} configurations, {hits} in contact, {dropped} false alarms dropped by the tables"
+        );
+        assert!(hits > 0, "{group}: the sample must reach contacts");
+        if group == "arm_with_torso" {
+            // The embedded Fetch's torso is a moving group there: a field, and a table.
+            assert!(dropped > 0, "{group}: the tables drop no false alarm");
+        }
+    }
+}

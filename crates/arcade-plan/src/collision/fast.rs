@@ -65,6 +65,20 @@
 //!   configurations per second on a bookshelf with `arm_with_torso`, and
 //!   the MBM median of 120 problems from 9.5 to 6.8 ms (`mbm_bench --limit
 //!   30 --tabletop 0`, same iterations).
+//! - **Clearance tables** (`collision::table`): a moving link whose pose
+//!   relative to such a group depends on at most three joints (Fetch's
+//!   `shoulder_lift_link` and `upperarm_roll_link` by the torso) first looks
+//!   its configuration up in a table over those joints, a bit per bin, set
+//!   where the link is clear of the group in the whole bin (by the field, or
+//!   by parry's exact distance where the field cannot tell); lanes in a clear
+//!   bin skip the field. With the official meshes this took the rate over a
+//!   table from 1.95 to 2.2-2.5 M configurations per second (mixed) and from
+//!   3.4 to 4.8-5.0 (free), the spheres' false alarms on MBM worlds from
+//!   11.1 % to 7.4 % of the free configurations, and the median of 100 MBM
+//!   problems from 1.25 to 1.0 ms (`mbm_bench --no-clear-tables` side by
+//!   side). [`FastOptions::clear_tables`] turns them off. Where a lookup's
+//!   points all lie farther from the group's box than the radius asked
+//!   about, the grid is not read at all (the box bound answers).
 //! - **Pairs for the exact checker**: `FastChecker::flagged_pairs` lists
 //!   the pairs (moving link and scene object, fixed link, a group's links, or
 //!   another moving link) that the spheres flag at a configuration; the
@@ -132,6 +146,7 @@ use thiserror::Error;
 
 use super::EdgePoints;
 use super::sdf::{Grid, GroupShape, Sdf, geometry_key};
+use super::table::{ClearTable, Cover, ExactPair, TableJoint};
 
 /// The links of a rigid group with mesh geometry, their shapes in the
 /// group's frame (with cache descriptions), and the group's grid.
@@ -332,6 +347,11 @@ pub struct FastOptions {
     /// Multi-lane kernel for batches and motions (`None`: [`Kernel::best`]
     /// for batches, [`Kernel::best_for_motions`] for motions).
     pub kernel: Option<Kernel>,
+    /// Whether links that stay near a rigid group of links (Fetch's
+    /// `shoulder_lift_link` by the torso) look up where they are clear of it
+    /// in a table over the joints between them, before the group's distance
+    /// field (see the module docs). The answers are as safe either way.
+    pub clear_tables: bool,
 }
 
 impl Default for FastOptions {
@@ -340,6 +360,7 @@ impl Default for FastOptions {
             resolution_rad: DEFAULT_RESOLUTION_RAD,
             padding_m: DEFAULT_PADDING_M,
             kernel: None,
+            clear_tables: true,
         }
     }
 }
@@ -461,6 +482,8 @@ struct MovingLink {
     sets: Vec<u32>,
     /// Distance fields of rigid groups (their links are neither partners nor obstacles).
     sdfs: Vec<u32>,
+    /// Per field of `sdfs`: where the link is clear of it, by the joints between them.
+    tables: Vec<Option<std::sync::Arc<ClearTable>>>,
     /// Earlier moving links (other variable) to test against.
     partners: Vec<u32>,
     /// The link's inscribed spheres (see [`SphereModel`]'s `inner`), a range
@@ -861,6 +884,8 @@ impl FastChecker {
             .map(|j| poses0[robot.joints[j.robot_joint].child])
             .collect();
         let mut vars = Vec::with_capacity(dof);
+        // Per variable, in f64, for the clearance tables.
+        let mut table_joints: Vec<TableJoint> = Vec::with_capacity(dof);
         // Per variable: offset from the previous variable's frame, prismatic travel.
         let mut vars_f64: Vec<(Vector3<f64>, f64)> = Vec::with_capacity(dof);
         for (k, j) in chain.joints().iter().enumerate() {
@@ -891,6 +916,14 @@ impl FastChecker {
                     f64::INFINITY
                 },
             ));
+            table_joints.push(TableJoint {
+                var: k,
+                pre,
+                axis,
+                prismatic: j.kind == JointKind::Prismatic,
+                lower: j.limits.lower,
+                upper: j.limits.upper,
+            });
             let rot = to_f32_rot(&pre.rot);
             let ident = rot == to_f32_rot(&Matrix3::identity());
             vars.push(Var {
@@ -1054,6 +1087,7 @@ impl FastChecker {
         let mut inner: Vec<[f32; 4]> = Vec::new();
         let mut supers = Vec::new();
         let mut sdfs: Vec<SdfObs> = Vec::new();
+        let mut sdf_keys: Vec<u64> = Vec::new();
         let mut sdf_index: std::collections::HashMap<(u64, Option<usize>, Vec<usize>), usize> =
             std::collections::HashMap::new();
         let mut links: Vec<MovingLink> = Vec::with_capacity(order.len());
@@ -1216,6 +1250,7 @@ impl FastChecker {
                                 .join("+"),
                             members: members.iter().map(|&lj| Other::Link(lj)).collect(),
                         });
+                        sdf_keys.push(key);
                         sdfs.len() - 1
                     });
                 lsdf.push(index as u32);
@@ -1309,10 +1344,85 @@ impl FastChecker {
                 sphs: ls,
                 sets: lset,
                 sdfs: lsdf,
+                tables: Vec::new(),
                 partners,
                 inner: istart..inner.len(),
                 inner_bound,
             });
+        }
+        // Clearance tables of each link against the fields it faces.
+        for link in &mut links {
+            link.tables = link
+                .sdfs
+                .iter()
+                .map(|&fi| {
+                    if !options.clear_tables {
+                        return None;
+                    }
+                    let o = &sdfs[fi as usize];
+                    let first = o.frame.map_or(0, |g| g + 1);
+                    let joints = table_joints.get(first..=link.var)?;
+                    let cover = Cover {
+                        bound: link.bound,
+                        clusters: clusters[link.clusters.clone()]
+                            .iter()
+                            .map(|c| (c.bound, spheres[c.spheres.clone()].to_vec()))
+                            .collect(),
+                    };
+                    // The link's shapes in its variable's frame, the group's in its own.
+                    let var_from_link = var_frame0[link.var].inverse().mul(&poses0[link.link]);
+                    let lname = &robot.links[link.link].name;
+                    let link_key = {
+                        use std::hash::{Hash, Hasher};
+                        let mut h = std::collections::hash_map::DefaultHasher::new();
+                        for shape in &robot.links[link.link].collision {
+                            let origin = var_from_link.mul(&shape.origin);
+                            format!("{:?}", shape.geometry).hash(&mut h);
+                            for v in origin.rot.iter().chain(origin.trans.iter()) {
+                                v.to_bits().hash(&mut h);
+                            }
+                        }
+                        h.finish()
+                    };
+                    let exact = || {
+                        let mut link_shapes = Vec::new();
+                        for shape in &robot.links[link.link].collision {
+                            let origin = var_from_link.mul(&shape.origin);
+                            let (pose, part, _) =
+                                super::exact::link_shape(lname, &origin, &shape.geometry).ok()?;
+                            link_shapes.push((pose, part));
+                        }
+                        let group = rigid
+                            .get(&o.frame)?
+                            .per_link
+                            .iter()
+                            .filter(|(lj, _, _)| o.members.contains(&Other::Link(*lj)))
+                            .flat_map(|(_, shapes, _)| {
+                                shapes.iter().map(|s| (s.pose, s.shape.clone()))
+                            })
+                            .collect();
+                        Some(ExactPair {
+                            link: link_shapes,
+                            group,
+                        })
+                    };
+                    let t = ClearTable::cached(
+                        (sdf_keys[fi as usize], link_key),
+                        &o.sdf,
+                        joints,
+                        &cover,
+                        exact,
+                    )?;
+                    tracing::debug!(
+                        "clearance table of {} against {}: {:.1} % of bins clear, delta {:.1} mm",
+                        link.name,
+                        o.name,
+                        100.0 * t.clear_share(),
+                        1e3 * t.delta_m()
+                    );
+                    Some(t)
+                })
+                .collect();
         }
         let mut var_links = vec![0..0; dof];
         for (k, range) in var_links.iter_mut().enumerate() {
@@ -1826,8 +1936,16 @@ impl FastChecker {
                     return;
                 }
                 // Rigid groups as distance fields: bound, clusters, spheres.
-                for &fi in &link.sdfs {
+                for (&fi, table) in link.sdfs.iter().zip(&link.tables) {
                     let o = &self.sdfs[fi as usize];
+                    // Lanes in a clear bin of the link's table skip the field.
+                    let open = match table {
+                        Some(t) => full & !t.clear_lanes::<L>(&q[..]),
+                        None => full,
+                    };
+                    if !needs::<REPORT>(open, *hit) {
+                        continue;
+                    }
                     let g = o.frame;
                     let frame: Option<[[f32; L]; 12]> = g.and_then(|g| {
                         ws.frames
@@ -1836,14 +1954,15 @@ impl FastChecker {
                     });
                     // The link's bound and its clusters against the coarse level
                     // first (it stays in the cache), then the fine one.
-                    let m = pack::<L, W>(&sdf_lanes::<L, true, W>(
-                        o,
-                        frame.as_ref(),
-                        &b[0],
-                        &b[1],
-                        &b[2],
-                        link.bound[3],
-                    ));
+                    let m = open
+                        & pack::<L, W>(&sdf_lanes::<L, true, W>(
+                            o,
+                            frame.as_ref(),
+                            &b[0],
+                            &b[1],
+                            &b[2],
+                            link.bound[3],
+                        ));
                     if !needs::<REPORT>(m, *hit) {
                         continue;
                     }
@@ -2817,13 +2936,13 @@ fn sdf_lanes<const L: usize, const COARSE: bool, const W: u8>(
                 pz[l] = f[2][l] * dx + f[5][l] * dy + f[8][l] * dz;
             }
             if COARSE {
-                o.sdf.coarse_bounds::<L, W>(&px, &py, &pz)
+                o.sdf.coarse_bounds::<L, W>(&px, &py, &pz, r)
             } else {
-                o.sdf.lower_bounds::<L, W>(&px, &py, &pz)
+                o.sdf.lower_bounds::<L, W>(&px, &py, &pz, r)
             }
         }
-        None if COARSE => o.sdf.coarse_bounds::<L, W>(x, y, z),
-        None => o.sdf.lower_bounds::<L, W>(x, y, z),
+        None if COARSE => o.sdf.coarse_bounds::<L, W>(x, y, z, r),
+        None => o.sdf.lower_bounds::<L, W>(x, y, z, r),
     };
     for v in &mut m {
         *v -= r;

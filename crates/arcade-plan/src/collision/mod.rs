@@ -16,6 +16,8 @@
 //! - `sdf` (internal): grids of lower bounds on the distance to rigid groups
 //!   of links with meshes (Fetch's base, its torso and head), which the fast
 //!   checker tests later links against.
+//! - `table` (internal): tables over the few joints between a moving link
+//!   and such a group of where the link is clear of it.
 //! - [`EdgePoints`]: the configurations every motion check tests on a
 //!   segment, shared by both checkers.
 //!
@@ -40,6 +42,7 @@ pub mod hull;
 mod inner_cover;
 mod sdf;
 pub mod spheres;
+mod table;
 use thiserror::Error;
 
 pub use acm::{AcmOptions, AllowedCollisionMatrix, DisableReason};

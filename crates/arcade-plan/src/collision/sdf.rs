@@ -315,23 +315,25 @@ impl Sdf {
     }
 
     /// A lower bound on the distance from `p` (group frame) to the geometry.
-    #[cfg(test)]
     pub(crate) fn lower_bound(&self, p: [f32; 3]) -> f32 {
-        self.lower_bounds::<1, 0>(&[p[0]], &[p[1]], &[p[2]])[0]
+        self.lower_bounds::<1, 0>(&[p[0]], &[p[1]], &[p[2]], f32::INFINITY)[0]
     }
 
     /// [`Sdf::lower_bound`] of `L` points (group frame) at once: the
     /// arithmetic of each lane is the same whatever `L` (in phases the
     /// compiler vectorises: nearest grid point and box bound; the gather;
-    /// the bound).
+    /// the bound). Where every lane's box bound exceeds `enough`, the box
+    /// bounds are returned without reading the grid: a caller that only
+    /// asks whether each bound exceeds `enough` gets the same answer.
     #[inline(always)]
     pub(crate) fn lower_bounds<const L: usize, const W: u8>(
         &self,
         x: &[f32; L],
         y: &[f32; L],
         z: &[f32; L],
+        enough: f32,
     ) -> [f32; L] {
-        self.bounds_at::<L, false, W>(x, y, z)
+        self.bounds_at::<L, false, W>(x, y, z, enough)
     }
 
     /// Weaker lower bounds than [`Sdf::lower_bounds`] from the coarse level
@@ -343,8 +345,9 @@ impl Sdf {
         x: &[f32; L],
         y: &[f32; L],
         z: &[f32; L],
+        enough: f32,
     ) -> [f32; L] {
-        self.bounds_at::<L, true, W>(x, y, z)
+        self.bounds_at::<L, true, W>(x, y, z, enough)
     }
 
     /// `W` names the instruction set the caller is compiled for (as the
@@ -357,20 +360,35 @@ impl Sdf {
         x: &[f32; L],
         y: &[f32; L],
         z: &[f32; L],
+        enough: f32,
     ) -> [f32; L] {
+        // The box bound in f32: shrink by a relative ulp-scale slack.
+        let mut boxed = [0.0f32; L];
+        for (k, p) in [x, y, z].into_iter().enumerate() {
+            let (lo, hi) = (self.lo[k], self.hi[k]);
+            for l in 0..L {
+                let out = (lo - p[l]).max(p[l] - hi).max(0.0);
+                boxed[l] += out * out;
+            }
+        }
+        let mut far = true;
+        for b in &mut boxed {
+            *b = b.sqrt() * (1.0 - 1e-6) - 1e-6;
+            far &= *b > enough;
+        }
+        if far {
+            return boxed;
+        }
         let level = usize::from(COARSE);
         let (step, inv, top) = (self.step[level], self.inv[level], self.top[level]);
         let (b1, b2) = (self.bricks[1] as i32, self.bricks[2] as i32);
         // Brick index, then the point within the brick (coarse: the brick's first).
         let (mut brick, mut within) = ([0i32; L], [0i32; L]);
         let mut e2 = [0.0f32; L];
-        let mut box2 = [0.0f32; L];
         for (k, p) in [x, y, z].into_iter().enumerate() {
-            let (lo, hi, o) = (self.lo[k], self.hi[k], self.origin[k]);
+            let o = self.origin[k];
             for l in 0..L {
                 let v = p[l];
-                let out = (lo - v).max(v - hi).max(0.0);
-                box2[l] += out * out;
                 // The nearest grid point (any grid point gives a lower bound),
                 // within the grid: truncating a non-negative value floors it.
                 // `max` then `min` (not `clamp`, and no saturating cast) so
@@ -404,9 +422,7 @@ impl Sdf {
         let mut out = [0.0f32; L];
         for l in 0..L {
             let grid = d[l] - e2[l].sqrt();
-            // The box bound in f32: shrink by a relative ulp-scale slack.
-            let boxed = box2[l].sqrt() * (1.0 - 1e-6) - 1e-6;
-            out[l] = grid.max(boxed);
+            out[l] = grid.max(boxed[l]);
         }
         out
     }
@@ -540,7 +556,7 @@ mod tests {
                 let b = f64::from(field.lower_bound(p.map(|v| v as f32)));
                 assert!(b <= d + 1e-6, "bound {b} above the distance {d} at {p:?}");
                 let [x, y, z] = p.map(|v| [v as f32]);
-                let c = f64::from(field.coarse_bounds::<1, 0>(&x, &y, &z)[0]);
+                let c = f64::from(field.coarse_bounds::<1, 0>(&x, &y, &z, f32::INFINITY)[0]);
                 assert!(
                     c <= d + 1e-6,
                     "coarse bound {c} above the distance {d} at {p:?}"
@@ -561,14 +577,68 @@ mod tests {
         );
     }
 
+    /// Where every lane's box bound exceeds `enough` the grid is not read,
+    /// and each lane's answer to "is the bound above `enough`?" is the one
+    /// of the full lookup, on both levels; both ways are taken.
+    #[test]
+    fn lookups_far_from_the_box_answer_as_full_ones() {
+        let shapes = vec![GroupShape {
+            // A ball: off its box's faces the grid's bound is the larger one.
+            pose: Pose::translation(0.05, 0.0, -0.1),
+            shape: SharedShape::ball(0.2),
+            surface: false,
+        }];
+        let sdf = Sdf::build(&shapes, Grid::around(&shapes).unwrap()).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let (mut skipped, mut read) = (0, 0);
+        for _ in 0..4000 {
+            let c = [0; 3].map(|_| rng.random_range(-0.8f32..0.8));
+            let [x, y, z] = [0, 1, 2].map(|k| {
+                std::array::from_fn::<f32, 16, _>(|_| c[k] + rng.random_range(-0.05..0.05))
+            });
+            let r = rng.random_range(0.0f32..0.4);
+            for coarse in [false, true] {
+                let (part, full) = if coarse {
+                    (
+                        sdf.coarse_bounds::<16, 0>(&x, &y, &z, r),
+                        sdf.coarse_bounds::<16, 0>(&x, &y, &z, f32::INFINITY),
+                    )
+                } else {
+                    (
+                        sdf.lower_bounds::<16, 0>(&x, &y, &z, r),
+                        sdf.lower_bounds::<16, 0>(&x, &y, &z, f32::INFINITY),
+                    )
+                };
+                for l in 0..16 {
+                    assert_eq!(part[l] > r, full[l] > r, "lane {l} at {c:?}, r {r}");
+                }
+                // Whether the grid was skipped: every point beyond `r` of the box.
+                let far = (0..16).all(|l| {
+                    let out = [x[l], y[l], z[l]]
+                        .iter()
+                        .enumerate()
+                        .map(|(k, &v)| (sdf.lo[k] - v).max(v - sdf.hi[k]).max(0.0).powi(2))
+                        .sum::<f32>();
+                    out.sqrt() > r * 1.001 + 1e-5
+                });
+                if far {
+                    skipped += 1;
+                } else {
+                    read += 1;
+                }
+            }
+        }
+        assert!(skipped > 100 && read > 100, "{skipped} {read}");
+    }
+
     /// Both levels' bounds at `p`, `L` points at a time, read the way `W` reads them.
     #[cfg(target_arch = "x86_64")]
     fn lanes_of<const L: usize, const W: u8>(sdf: &Sdf, p: &[[f32; 3]]) -> Vec<[f32; 2]> {
         p.chunks_exact(L)
             .flat_map(|c| {
                 let [x, y, z] = [0, 1, 2].map(|k| std::array::from_fn::<f32, L, _>(|l| c[l][k]));
-                let fine = sdf.lower_bounds::<L, W>(&x, &y, &z);
-                let coarse = sdf.coarse_bounds::<L, W>(&x, &y, &z);
+                let fine = sdf.lower_bounds::<L, W>(&x, &y, &z, f32::INFINITY);
+                let coarse = sdf.coarse_bounds::<L, W>(&x, &y, &z, f32::INFINITY);
                 (0..L).map(move |l| [fine[l], coarse[l]])
             })
             .collect()
