@@ -23,11 +23,16 @@
 //!   variable that carries them. Forward kinematics is then one constant
 //!   transform and one elementary rotation (about a principal axis where the
 //!   URDF has one) or translation per variable, in `f32`, with a polynomial
-//!   `sin`/`cos`, allocating nothing, and fused with the tests: the links of
-//!   variable `k` are tested as soon as its frame is known, and a sphere's
-//!   world position is computed only when its link's bounding sphere touches
-//!   something (and then per super-cluster and cluster, when one reaches
-//!   something: a link of Fetch's official meshes has hundreds of spheres).
+//!   `sin`/`cos`, allocating nothing. The frames and the links' bounding
+//!   spheres come first; the links are then tested from the chain's last
+//!   one back (the gripper and wrist are where a configuration most often
+//!   collides, so a lane's first hit comes sooner: over a table with the
+//!   official meshes 1.2-1.35x the mixed rate, and a 7 % lower geometric
+//!   mean plan time on 100 MBM problems, `mbm_bench` side by side; in
+//!   chain order when contacts are reported). A sphere's world position is
+//!   computed only when its link's bounding sphere touches something (and
+//!   then per super-cluster and cluster, when one reaches something: a link
+//!   of Fetch's official meshes has hundreds of spheres).
 //! - **Tests**: closed-form sphere-vs-oriented-box, sphere-vs-oriented capped
 //!   cylinder and sphere-vs-sphere. A hierarchy per link: its bounding sphere
 //!   against the obstacle's bounding sphere, then against the obstacle, then
@@ -1883,242 +1888,245 @@ impl FastChecker {
         };
         let full = lane_mask::<L>();
         let initial = *hit;
+        // Kinematics first: every variable's frame and every link's bound.
         let mut f = [[0.0f32; L]; 12];
         for (k, var) in self.vars.iter().enumerate() {
             advance_frame::<L>(&mut f, k, var, &q[k]);
             ws.frames[12 * k..12 * k + 12].copy_from_slice(&f);
-
             for li in self.var_links[k].clone() {
                 let link = &self.links[li];
                 let b = xform::<L>(&f, link.bound[0], link.bound[1], link.bound[2]);
                 bounds[3 * li] = b[0];
                 bounds[3 * li + 1] = b[1];
                 bounds[3 * li + 2] = b[2];
-                // Scene objects and fixed links.
-                if !self.obstacles::<L, REPORT, W, BoxObs>(
-                    li,
-                    (&link.boxes, &self.boxes, &self.box_src),
-                    &b,
-                    (hit, initial, any),
-                    &mut ws,
-                    report,
-                ) {
-                    return;
+            }
+        }
+        // Then the tests, the last links of the chain first (where a
+        // configuration most often collides, so the first hit comes
+        // sooner); in chain order when reporting, so that contacts are
+        // listed in the same order as before.
+        let n = self.links.len();
+        for step in 0..n {
+            let li = if REPORT { step } else { n - 1 - step };
+            let link = &self.links[li];
+            let b = [bounds[3 * li], bounds[3 * li + 1], bounds[3 * li + 2]];
+            // Scene objects and fixed links.
+            if !self.obstacles::<L, REPORT, W, BoxObs>(
+                li,
+                (&link.boxes, &self.boxes, &self.box_src),
+                &b,
+                (hit, initial, any),
+                &mut ws,
+                report,
+            ) {
+                return;
+            }
+            if !self.obstacles::<L, REPORT, W, CylObs>(
+                li,
+                (&link.cyls, &self.cyls, &self.cyl_src),
+                &b,
+                (hit, initial, any),
+                &mut ws,
+                report,
+            ) {
+                return;
+            }
+            if !self.obstacles::<L, REPORT, W, SphObs>(
+                li,
+                (&link.sphs, &self.sphs, &self.sph_src),
+                &b,
+                (hit, initial, any),
+                &mut ws,
+                report,
+            ) {
+                return;
+            }
+            if !self.obstacles::<L, REPORT, W, SetObs>(
+                li,
+                (&link.sets, &self.sets, &self.set_src),
+                &b,
+                (hit, initial, any),
+                &mut ws,
+                report,
+            ) {
+                return;
+            }
+            // Rigid groups as distance fields: bound, clusters, spheres.
+            for (&fi, table) in link.sdfs.iter().zip(&link.tables) {
+                let o = &self.sdfs[fi as usize];
+                // Lanes in a clear bin of the link's table skip the field.
+                let open = match table {
+                    Some(t) => full & !t.clear_lanes::<L>(&q[..]),
+                    None => full,
+                };
+                if !needs::<REPORT>(open, *hit) {
+                    continue;
                 }
-                if !self.obstacles::<L, REPORT, W, CylObs>(
-                    li,
-                    (&link.cyls, &self.cyls, &self.cyl_src),
-                    &b,
-                    (hit, initial, any),
-                    &mut ws,
-                    report,
-                ) {
-                    return;
+                let g = o.frame;
+                let frame: Option<[[f32; L]; 12]> = g.and_then(|g| {
+                    ws.frames
+                        .get(12 * g..12 * g + 12)
+                        .and_then(|f| <[[f32; L]; 12]>::try_from(f).ok())
+                });
+                // The link's bound and its clusters against the coarse level
+                // first (it stays in the cache), then the fine one.
+                let m = open
+                    & pack::<L, W>(&sdf_lanes::<L, true, W>(
+                        o,
+                        frame.as_ref(),
+                        &b[0],
+                        &b[1],
+                        &b[2],
+                        link.bound[3],
+                    ));
+                if !needs::<REPORT>(m, *hit) {
+                    continue;
                 }
-                if !self.obstacles::<L, REPORT, W, SphObs>(
-                    li,
-                    (&link.sphs, &self.sphs, &self.sph_src),
-                    &b,
-                    (hit, initial, any),
-                    &mut ws,
-                    report,
-                ) {
-                    return;
-                }
-                if !self.obstacles::<L, REPORT, W, SetObs>(
-                    li,
-                    (&link.sets, &self.sets, &self.set_src),
-                    &b,
-                    (hit, initial, any),
-                    &mut ws,
-                    report,
-                ) {
-                    return;
-                }
-                // Rigid groups as distance fields: bound, clusters, spheres.
-                for (&fi, table) in link.sdfs.iter().zip(&link.tables) {
-                    let o = &self.sdfs[fi as usize];
-                    // Lanes in a clear bin of the link's table skip the field.
-                    let open = match table {
-                        Some(t) => full & !t.clear_lanes::<L>(&q[..]),
-                        None => full,
+                self.ensure_supers(li, &mut ws);
+                let before = *hit;
+                let f = frame.as_ref();
+                let one = link.supers.len() == 1;
+                let nc = self.clusters.len();
+                for sj in link.supers.clone() {
+                    let ms = if one {
+                        m
+                    } else {
+                        let w = &ws.cworld[3 * (nc + sj)..3 * (nc + sj) + 3];
+                        let r = self.supers[sj].bound[3];
+                        m & pack::<L, W>(&sdf_lanes::<L, true, W>(o, f, &w[0], &w[1], &w[2], r))
                     };
-                    if !needs::<REPORT>(open, *hit) {
+                    if !needs::<REPORT>(ms, *hit) {
                         continue;
                     }
-                    let g = o.frame;
-                    let frame: Option<[[f32; L]; 12]> = g.and_then(|g| {
-                        ws.frames
-                            .get(12 * g..12 * g + 12)
-                            .and_then(|f| <[[f32; L]; 12]>::try_from(f).ok())
-                    });
-                    // The link's bound and its clusters against the coarse level
-                    // first (it stays in the cache), then the fine one.
-                    let m = open
-                        & pack::<L, W>(&sdf_lanes::<L, true, W>(
-                            o,
-                            frame.as_ref(),
-                            &b[0],
-                            &b[1],
-                            &b[2],
-                            link.bound[3],
-                        ));
-                    if !needs::<REPORT>(m, *hit) {
+                    self.ensure_super(li, sj, &mut ws);
+                    for ci in self.supers[sj].spheres.clone() {
+                        let c = &self.clusters[ci];
+                        let (cx, cy, cz) = (
+                            &ws.cworld[3 * ci],
+                            &ws.cworld[3 * ci + 1],
+                            &ws.cworld[3 * ci + 2],
+                        );
+                        let mc = ms
+                            & pack::<L, W>(&sdf_lanes::<L, true, W>(o, f, cx, cy, cz, c.bound[3]));
+                        if !needs::<REPORT>(mc, *hit) {
+                            continue;
+                        }
+                        let mc = mc
+                            & pack::<L, W>(&sdf_lanes::<L, false, W>(o, f, cx, cy, cz, c.bound[3]));
+                        if !needs::<REPORT>(mc, *hit) {
+                            continue;
+                        }
+                        self.ensure_cluster(li, ci, &mut ws);
+                        let mut acc = [f32::INFINITY; L];
+                        for si in c.spheres.clone() {
+                            let t = sdf_lanes::<L, false, W>(
+                                o,
+                                f,
+                                &ws.world[3 * si],
+                                &ws.world[3 * si + 1],
+                                &ws.world[3 * si + 2],
+                                self.spheres[si][3],
+                            );
+                            min_lanes(&mut acc, &t);
+                        }
+                        *hit |= mc & pack::<L, W>(&acc);
+                    }
+                }
+                if REPORT && *hit & 1 != 0 && before & 1 == 0 {
+                    if report(li, &o.name, &o.members) {
+                        *hit = full;
+                        return;
+                    }
+                    *hit &= !1;
+                } else if *hit == full || (any && *hit & !initial != 0) {
+                    return;
+                }
+            }
+            // Self-collision against earlier links of other variables.
+            for &pi in &link.partners {
+                let pi = pi as usize;
+                let other = &self.links[pi];
+                let pb = [&bounds[3 * pi], &bounds[3 * pi + 1], &bounds[3 * pi + 2]];
+                let m =
+                    pair_test::<L, W>([&b[0], &b[1], &b[2]], pb, link.bound[3] + other.bound[3]);
+                if !needs::<REPORT>(m, *hit) {
+                    continue;
+                }
+                self.ensure_clusters(li, &mut ws);
+                self.ensure_clusters(pi, &mut ws);
+                let before = *hit;
+                for ci in link.clusters.clone() {
+                    let cr = self.clusters[ci].bound[3];
+                    let cv = [
+                        ws.cworld[3 * ci],
+                        ws.cworld[3 * ci + 1],
+                        ws.cworld[3 * ci + 2],
+                    ];
+                    let ca = [&cv[0], &cv[1], &cv[2]];
+                    let mc = m & pair_test::<L, W>(ca, pb, cr + other.bound[3]);
+                    if !needs::<REPORT>(mc, *hit) {
                         continue;
                     }
-                    self.ensure_supers(li, &mut ws);
-                    let before = *hit;
-                    let f = frame.as_ref();
-                    let one = link.supers.len() == 1;
-                    let nc = self.clusters.len();
-                    for sj in link.supers.clone() {
+                    let one = other.supers.len() == 1;
+                    for sj in other.supers.clone() {
                         let ms = if one {
-                            m
+                            mc
                         } else {
-                            let w = &ws.cworld[3 * (nc + sj)..3 * (nc + sj) + 3];
-                            let r = self.supers[sj].bound[3];
-                            m & pack::<L, W>(&sdf_lanes::<L, true, W>(o, f, &w[0], &w[1], &w[2], r))
+                            let o = 3 * (self.clusters.len() + sj);
+                            let sb = [&ws.cworld[o], &ws.cworld[o + 1], &ws.cworld[o + 2]];
+                            mc & pair_test::<L, W>(ca, sb, cr + self.supers[sj].bound[3])
                         };
                         if !needs::<REPORT>(ms, *hit) {
                             continue;
                         }
-                        self.ensure_super(li, sj, &mut ws);
-                        for ci in self.supers[sj].spheres.clone() {
-                            let c = &self.clusters[ci];
-                            let (cx, cy, cz) = (
-                                &ws.cworld[3 * ci],
-                                &ws.cworld[3 * ci + 1],
-                                &ws.cworld[3 * ci + 2],
-                            );
-                            let mc = ms
-                                & pack::<L, W>(&sdf_lanes::<L, true, W>(
-                                    o, f, cx, cy, cz, c.bound[3],
-                                ));
-                            if !needs::<REPORT>(mc, *hit) {
-                                continue;
-                            }
-                            let mc = mc
-                                & pack::<L, W>(&sdf_lanes::<L, false, W>(
-                                    o, f, cx, cy, cz, c.bound[3],
-                                ));
-                            if !needs::<REPORT>(mc, *hit) {
+                        for cj in self.supers[sj].spheres.clone() {
+                            let crj = self.clusters[cj].bound[3];
+                            let cb = [
+                                &ws.cworld[3 * cj],
+                                &ws.cworld[3 * cj + 1],
+                                &ws.cworld[3 * cj + 2],
+                            ];
+                            let mcc = ms & pair_test::<L, W>(ca, cb, cr + crj);
+                            if !needs::<REPORT>(mcc, *hit) {
                                 continue;
                             }
                             self.ensure_cluster(li, ci, &mut ws);
+                            self.ensure_cluster(pi, cj, &mut ws);
                             let mut acc = [f32::INFINITY; L];
-                            for si in c.spheres.clone() {
-                                let t = sdf_lanes::<L, false, W>(
-                                    o,
-                                    f,
+                            for si in self.clusters[ci].spheres.clone() {
+                                let r = self.spheres[si][3];
+                                let sa = [
                                     &ws.world[3 * si],
                                     &ws.world[3 * si + 1],
                                     &ws.world[3 * si + 2],
-                                    self.spheres[si][3],
-                                );
-                                min_lanes(&mut acc, &t);
+                                ];
+                                for sj in self.clusters[cj].spheres.clone() {
+                                    let rj = self.spheres[sj][3];
+                                    let sb = [
+                                        &ws.world[3 * sj],
+                                        &ws.world[3 * sj + 1],
+                                        &ws.world[3 * sj + 2],
+                                    ];
+                                    let t = pair_lanes::<L>(sa, sb, r + rj);
+                                    min_lanes(&mut acc, &t);
+                                }
                             }
-                            *hit |= mc & pack::<L, W>(&acc);
+                            *hit |= mcc & pack::<L, W>(&acc);
                         }
-                    }
-                    if REPORT && *hit & 1 != 0 && before & 1 == 0 {
-                        if report(li, &o.name, &o.members) {
-                            *hit = full;
-                            return;
-                        }
-                        *hit &= !1;
-                    } else if *hit == full || (any && *hit & !initial != 0) {
-                        return;
                     }
                 }
-                // Self-collision against earlier links of other variables.
-                for &pi in &link.partners {
-                    let pi = pi as usize;
-                    let other = &self.links[pi];
-                    let pb = [&bounds[3 * pi], &bounds[3 * pi + 1], &bounds[3 * pi + 2]];
-                    let m = pair_test::<L, W>(
-                        [&b[0], &b[1], &b[2]],
-                        pb,
-                        link.bound[3] + other.bound[3],
-                    );
-                    if !needs::<REPORT>(m, *hit) {
-                        continue;
-                    }
-                    self.ensure_clusters(li, &mut ws);
-                    self.ensure_clusters(pi, &mut ws);
-                    let before = *hit;
-                    for ci in link.clusters.clone() {
-                        let cr = self.clusters[ci].bound[3];
-                        let cv = [
-                            ws.cworld[3 * ci],
-                            ws.cworld[3 * ci + 1],
-                            ws.cworld[3 * ci + 2],
-                        ];
-                        let ca = [&cv[0], &cv[1], &cv[2]];
-                        let mc = m & pair_test::<L, W>(ca, pb, cr + other.bound[3]);
-                        if !needs::<REPORT>(mc, *hit) {
-                            continue;
-                        }
-                        let one = other.supers.len() == 1;
-                        for sj in other.supers.clone() {
-                            let ms = if one {
-                                mc
-                            } else {
-                                let o = 3 * (self.clusters.len() + sj);
-                                let sb = [&ws.cworld[o], &ws.cworld[o + 1], &ws.cworld[o + 2]];
-                                mc & pair_test::<L, W>(ca, sb, cr + self.supers[sj].bound[3])
-                            };
-                            if !needs::<REPORT>(ms, *hit) {
-                                continue;
-                            }
-                            for cj in self.supers[sj].spheres.clone() {
-                                let crj = self.clusters[cj].bound[3];
-                                let cb = [
-                                    &ws.cworld[3 * cj],
-                                    &ws.cworld[3 * cj + 1],
-                                    &ws.cworld[3 * cj + 2],
-                                ];
-                                let mcc = ms & pair_test::<L, W>(ca, cb, cr + crj);
-                                if !needs::<REPORT>(mcc, *hit) {
-                                    continue;
-                                }
-                                self.ensure_cluster(li, ci, &mut ws);
-                                self.ensure_cluster(pi, cj, &mut ws);
-                                let mut acc = [f32::INFINITY; L];
-                                for si in self.clusters[ci].spheres.clone() {
-                                    let r = self.spheres[si][3];
-                                    let sa = [
-                                        &ws.world[3 * si],
-                                        &ws.world[3 * si + 1],
-                                        &ws.world[3 * si + 2],
-                                    ];
-                                    for sj in self.clusters[cj].spheres.clone() {
-                                        let rj = self.spheres[sj][3];
-                                        let sb = [
-                                            &ws.world[3 * sj],
-                                            &ws.world[3 * sj + 1],
-                                            &ws.world[3 * sj + 2],
-                                        ];
-                                        let t = pair_lanes::<L>(sa, sb, r + rj);
-                                        min_lanes(&mut acc, &t);
-                                    }
-                                }
-                                *hit |= mcc & pack::<L, W>(&acc);
-                            }
-                        }
-                    }
-                    if REPORT && *hit & 1 != 0 && before & 1 == 0 {
-                        if report(
-                            li,
-                            &other.name,
-                            std::slice::from_ref(&Other::Link(other.link)),
-                        ) {
-                            *hit = full;
-                            return;
-                        }
-                        *hit &= !1;
-                    } else if *hit == full || (any && *hit & !initial != 0) {
+                if REPORT && *hit & 1 != 0 && before & 1 == 0 {
+                    if report(
+                        li,
+                        &other.name,
+                        std::slice::from_ref(&Other::Link(other.link)),
+                    ) {
+                        *hit = full;
                         return;
                     }
+                    *hit &= !1;
+                } else if *hit == full || (any && *hit & !initial != 0) {
+                    return;
                 }
             }
         }

@@ -18,13 +18,13 @@
 //!
 //! # The table
 //!
-//! The joints' ranges (their limits, within `[-pi, pi]` for angles, which
-//! the checker reduces to that interval; the whole interval for continuous
-//! joints; prismatic joints need finite limits) are cut into bins, a bit per
-//! bin. A bin's bit is set only when, at its centre `c`, every sphere of the
-//! link's cover (the padded spheres the checker tests) has a field bound that
-//! exceeds its radius by more than `delta`, the most any point of the sphere
-//! can move between `c` and any configuration of the bin:
+//! The joints' ranges (their limits, within `[-pi, pi]` for angles; the
+//! whole interval for continuous joints; prismatic joints need finite
+//! limits) are cut into bins, a bit per bin. A bin's bit is set only when,
+//! at its centre `c`, every sphere of the link's cover (the padded spheres
+//! the checker tests) has a field bound that exceeds its radius by more
+//! than `delta`, the most any point of the sphere can move between `c` and
+//! any configuration of the bin:
 //!
 //! - change the joints one at a time, the last one first: when joint `j`
 //!   turns by at most `h_j` (half the bin's width), the point moves by at
@@ -37,20 +37,31 @@
 //!   clear of the geometry in the whole bin.
 //!
 //! The link's bound and its clusters are tried first, in the same way: a
-//! clear bound (or cluster) clears every sphere inside it. A set bit thus
-//! means that the link's cover is clear of the group's exact geometry for
-//! every configuration of the bin, so skipping the field for that
-//! configuration never misses a collision the exact checker finds (the
-//! cover contains the link's geometry). Values outside the table's ranges,
-//! or NaN, are never clear: the field answers them.
+//! clear bound (or cluster) clears every sphere inside it. Where the field
+//! cannot clear a bin, parry's distance between the link's exact shapes and
+//! the group's (the ones the exact checker tests) at `c` can: the bit is set
+//! when it exceeds `delta` for the link's bound sphere (every point of the
+//! geometry lies within it). On Fetch's official meshes this clears every
+//! bin of `shoulder_lift_link` against the torso, where the field alone
+//! cleared 96 %. A set bit thus means that the link's geometry is clear of
+//! the group's exact geometry for every configuration of the bin, so
+//! skipping the field there never misses a collision the exact checker
+//! finds. Values outside the table's ranges (angles are not reduced by
+//! turns), or NaN, are never clear: the field answers them.
 //!
 //! Bin widths are chosen so that every joint contributes the same share of
-//! `delta` for the farthest point of the cover, with at most
-//! [`MAX_BINS`] bins (32 KB) per table and a `delta` of at most
-//! [`MAX_DELTA_M`]; pairs that would need more, or more than [`MAX_DIMS`]
-//! joints, get no table. Tables are built in parallel over bins (the bits
-//! do not depend on the thread count) and cached per process by the field,
-//! the cover and the joints.
+//! `delta` for the farthest point of the cover, with at most [`MAX_BINS`]
+//! bins (32 KB) per table and a `delta` of at most [`MAX_DELTA_M`]. A pair
+//! that needs more bins than that (Fetch's `upperarm_roll_link` against
+//! the torso: three joints) is tried without its last joint when that one
+//! is revolute: the cover swept by a full turn of it (each sphere about its
+//! centre's foot on the axis, its radius grown by the centre's distance
+//! from the axis) is tabulated over the joints before it, with the field
+//! alone. Pairs with more than [`MAX_DIMS`] joints, or still too many bins,
+//! get no table. Tables are built in parallel over bins (the bits do not
+//! depend on the thread count) and cached per process by the field, the
+//! link's geometry, its cover and the joints; with the official meshes the
+//! tables of a checker take about 1.5 s to build, once.
 
 use std::collections::HashMap;
 use std::hash::{Hash, Hasher};
@@ -180,7 +191,6 @@ pub(crate) struct ExactPair {
 pub(crate) struct ClearTable {
     n: usize,
     vars: [usize; MAX_DIMS],
-    angular: [bool; MAX_DIMS],
     lo: [f64; MAX_DIMS],
     /// Bins per unit of the joint value.
     inv: [f64; MAX_DIMS],
@@ -209,14 +219,15 @@ impl ClearTable {
     /// Bit mask of the lanes (`q[var][lane]`) whose configuration lies in a
     /// clear bin.
     ///
-    /// The bins are found in phases the compiler vectorises (angle
-    /// reduction, scaling, a `max` and a `min` and an unchecked conversion
-    /// of a value known to be in range, as in [`super::sdf`]); the bits are
-    /// then read lane by lane.
+    /// Values are taken as given, not reduced by turns (the ranges lie
+    /// within `[-pi, pi]`): an angle a turn away from its range is not
+    /// clear, and the field answers it. The bins are found in one pass the
+    /// compiler vectorises (scaling, a `max` and a `min` and an unchecked
+    /// conversion of a value known to be in range, as in [`super::sdf`]);
+    /// the bits are then read lane by lane, except in a table whose bins
+    /// are all clear.
     #[inline(always)]
     pub(crate) fn clear_lanes<const L: usize>(&self, q: &[[f64; 16]]) -> u32 {
-        const TAU: f64 = std::f64::consts::TAU;
-        const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: adding it rounds to an integer.
         let mut idx = [0u32; L];
         let mut inside = [1u64; L];
         for d in 0..self.n {
@@ -225,11 +236,8 @@ impl ClearTable {
             };
             let (lo, inv, dim, stride) = (self.lo[d], self.inv[d], self.dims[d], self.stride[d]);
             let top = dim - 1.0;
-            let angular = if self.angular[d] { 1.0 } else { 0.0 };
             for l in 0..L {
-                let x = col[l];
-                let x = x - angular * (((x * (1.0 / TAU) + MAGIC) - MAGIC) * TAU);
-                let t = (x - lo) * inv;
+                let t = (col[l] - lo) * inv;
                 inside[l] &= u64::from(t >= 0.0 && t < dim);
                 // `max` first: NaN becomes 0 (and is not inside).
                 let c = t.max(0.0).min(top);
@@ -239,6 +247,12 @@ impl ClearTable {
             }
         }
         let mut m = 0u32;
+        if self.clear == self.bins {
+            for (l, &v) in inside.iter().enumerate() {
+                m |= (v as u32) << l;
+            }
+            return m;
+        }
         for l in 0..L {
             let i = idx[l] as usize;
             let w = self.bits.get(i >> 6).copied().unwrap_or(0);
@@ -416,7 +430,6 @@ impl ClearTable {
         let mut t = ClearTable {
             n,
             vars: [0; MAX_DIMS],
-            angular: [false; MAX_DIMS],
             lo: [0.0; MAX_DIMS],
             inv: [0.0; MAX_DIMS],
             dims: [0.0; MAX_DIMS],
@@ -428,7 +441,6 @@ impl ClearTable {
         };
         for j in 0..n {
             t.vars[j] = joints[j].var;
-            t.angular[j] = !joints[j].prismatic;
             t.lo[j] = ranges[j].0;
             t.inv[j] = 1.0 / width[j];
             t.dims[j] = dims[j] as f64;
@@ -704,8 +716,8 @@ mod tests {
     }
 
     /// Lanes answer as one configuration at a time does; NaN, values
-    /// outside the limits and a missing variable are never clear; an
-    /// angle off by a full turn lands in the same bin.
+    /// outside the limits (an angle a turn away too) and a missing variable
+    /// are never clear.
     #[test]
     fn lanes_agree_and_odd_values_are_not_clear() {
         let toy = toy();
@@ -719,9 +731,9 @@ mod tests {
             for (l, q) in qs.iter().enumerate() {
                 let one = t.clear_lanes::<1>(&lanes(&[*q])) & 1;
                 assert_eq!((all >> l) & 1, one);
-                // The first joint's angle a full turn away (its limits lie within [-pi, pi]).
+                // An angle a turn away is not reduced: never clear.
                 let turned = [q[0] + std::f64::consts::TAU, q[1]];
-                assert_eq!(t.clear_lanes::<1>(&lanes(&[turned])) & 1, one);
+                assert_eq!(t.clear_lanes::<1>(&lanes(&[turned])), 0);
             }
         }
         // A configuration far from the group is clear; odd values next to it are not.
@@ -742,6 +754,21 @@ mod tests {
             0,
             "a missing variable"
         );
+        // A link that never comes near: every bin clear, and still only
+        // values within the ranges are.
+        let mut away = toy;
+        away.joints[0].pre.trans.x = 2.0;
+        let t = ClearTable::build(&away.sdf, &away.joints, &away.cover, None).unwrap();
+        assert_eq!(t.clear, t.bins);
+        assert_eq!(t.clear_lanes::<2>(&lanes(&[far, [-2.5, 1.499]])), 0b11);
+        for odd in [
+            [f64::NAN, 0.0],
+            [0.0, 1.6],
+            [2.6, 0.0],
+            [f64::INFINITY, 0.0],
+        ] {
+            assert_eq!(t.clear_lanes::<1>(&lanes(&[odd])), 0, "{odd:?}");
+        }
     }
 
     /// The swept cover holds every sphere of the cover in every turn of the
