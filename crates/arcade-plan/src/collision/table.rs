@@ -61,7 +61,8 @@
 //! get no table. Tables are built in parallel over bins (the bits do not
 //! depend on the thread count) and cached per process by the field, the
 //! link's geometry, its cover and the joints; with the official meshes the
-//! tables of a checker take about 1.5 s to build, once.
+//! tables of a checker take about 1-1.2 s to build, once (mostly parry's
+//! distances for `shoulder_lift_link`).
 
 use std::collections::HashMap;
 use std::hash::{Hash, Hasher};
@@ -322,14 +323,13 @@ impl ClearTable {
         }
         // Too many bins: the last joint's turn swept into the cover instead.
         // (The swept cover has no exact check: the geometry turns.)
-        let exact = exact();
-        let t = Self::build(sdf, joints, cover, exact.as_ref())
+        let t = Self::build(sdf, joints, cover, exact)
             .or_else(|| {
                 let (last, rest) = joints.split_last()?;
                 if last.prismatic || rest.is_empty() {
                     return None;
                 }
-                Self::build(sdf, rest, &cover.swept(&last.pre, &last.axis), None)
+                Self::build(sdf, rest, &cover.swept(&last.pre, &last.axis), || None)
             })
             .map(Arc::new);
         if let Ok(mut m) = cache.lock() {
@@ -338,11 +338,13 @@ impl ClearTable {
         t
     }
 
+    /// The table (see [`ClearTable::cached`]); `exact` is called once the
+    /// bins are known to fit.
     fn build(
         sdf: &Sdf,
         joints: &[TableJoint],
         cover: &Cover,
-        exact: Option<&ExactPair>,
+        exact: impl FnOnce() -> Option<ExactPair>,
     ) -> Option<ClearTable> {
         let n = joints.len();
         if n == 0 || n > MAX_DIMS {
@@ -401,6 +403,8 @@ impl ClearTable {
             dims = bins_for(delta);
         }
         let bins: usize = dims.iter().product();
+        let exact = exact();
+        let exact = exact.as_ref();
         let width: Vec<f64> = (0..n)
             .map(|j| (ranges[j].1 - ranges[j].0) / dims[j] as f64)
             .collect();
@@ -663,8 +667,8 @@ mod tests {
                 .map(|g| (g.pose, g.shape.clone()))
                 .collect(),
         };
-        let field_only = ClearTable::build(&toy.sdf, &toy.joints, &toy.cover, None).unwrap();
-        let refined = ClearTable::build(&toy.sdf, &toy.joints, &toy.cover, Some(&exact)).unwrap();
+        let field_only = ClearTable::build(&toy.sdf, &toy.joints, &toy.cover, || None).unwrap();
+        let refined = ClearTable::build(&toy.sdf, &toy.joints, &toy.cover, || Some(exact)).unwrap();
         assert!(field_only.delta_m() <= MAX_DELTA_M);
         assert!(refined.clear >= field_only.clear);
         let mut rng = ChaCha8Rng::seed_from_u64(11);
@@ -721,7 +725,7 @@ mod tests {
     #[test]
     fn lanes_agree_and_odd_values_are_not_clear() {
         let toy = toy();
-        let t = ClearTable::build(&toy.sdf, &toy.joints, &toy.cover, None).unwrap();
+        let t = ClearTable::build(&toy.sdf, &toy.joints, &toy.cover, || None).unwrap();
         let mut rng = ChaCha8Rng::seed_from_u64(12);
         for _ in 0..500 {
             let qs: Vec<[f64; 2]> = (0..16)
@@ -758,7 +762,7 @@ mod tests {
         // values within the ranges are.
         let mut away = toy;
         away.joints[0].pre.trans.x = 2.0;
-        let t = ClearTable::build(&away.sdf, &away.joints, &away.cover, None).unwrap();
+        let t = ClearTable::build(&away.sdf, &away.joints, &away.cover, || None).unwrap();
         assert_eq!(t.clear, t.bins);
         assert_eq!(t.clear_lanes::<2>(&lanes(&[far, [-2.5, 1.499]])), 0b11);
         for odd in [
