@@ -175,6 +175,18 @@ pub const DEFAULT_RESOLUTION_RAD: f64 = 0.05;
 pub const DEFAULT_PADDING_M: f64 = 1e-4;
 /// Points of an edge spread along it per round of the raked edge check.
 const RAKE: usize = 16;
+/// Lanes that the descent below a link's bound into a field tests one at a
+/// time ([`FastChecker::field_lane`]) where no more than this many go on:
+/// the lanes of a batch of unrelated configurations rarely need the same
+/// clusters, and the descent in all lanes places every cluster and reads
+/// the field in every lane for the one or two that need it. In one process,
+/// alternating 40 rounds of `check_batch` over the `--rates` worlds with
+/// the official meshes (AVX-512): 1.18-1.20x mixed and 1.08-1.13x free
+/// with 2; 3 and 16 gave little more there, but a motion's raked points
+/// are alike and go on together, and plans were no faster with 4 and
+/// slower with 16 (`mbm_bench --repeat 3`, 100 problems, alternating).
+const LANE_BY_LANE_MAX: u32 = 2;
+
 /// Joint values beyond this magnitude are treated as invalid.
 pub const MAX_ABS_JOINT_VALUE: f64 = 1e4;
 
@@ -1982,54 +1994,71 @@ impl FastChecker {
                 if !needs::<REPORT>(m, *hit) {
                     continue;
                 }
-                self.ensure_supers(li, &mut ws);
                 let before = *hit;
-                let f = frame.as_ref();
-                let one = link.supers.len() == 1;
-                let nc = self.clusters.len();
-                for sj in link.supers.clone() {
-                    let ms = if one {
-                        m
-                    } else {
-                        let w = &ws.cworld[3 * (nc + sj)..3 * (nc + sj) + 3];
-                        let r = self.supers[sj].bound[3];
-                        m & pack::<L, W>(&sdf_lanes::<L, true, W>(o, f, &w[0], &w[1], &w[2], r))
-                    };
-                    if !needs::<REPORT>(ms, *hit) {
-                        continue;
+                let act = m & !*hit;
+                if !REPORT && L > 1 && act.count_ones() <= LANE_BY_LANE_MAX {
+                    // Few lanes go on: one at a time, from their own frames.
+                    let mut rest = act;
+                    while rest != 0 {
+                        let l = rest.trailing_zeros() as usize;
+                        rest &= rest - 1;
+                        if self.field_lane::<L>(li, o, ws.frames, l) {
+                            *hit |= 1 << l;
+                        }
                     }
-                    self.ensure_super(li, sj, &mut ws);
-                    for ci in self.supers[sj].spheres.clone() {
-                        let c = &self.clusters[ci];
-                        let (cx, cy, cz) = (
-                            &ws.cworld[3 * ci],
-                            &ws.cworld[3 * ci + 1],
-                            &ws.cworld[3 * ci + 2],
-                        );
-                        let mc = ms
-                            & pack::<L, W>(&sdf_lanes::<L, true, W>(o, f, cx, cy, cz, c.bound[3]));
-                        if !needs::<REPORT>(mc, *hit) {
+                } else {
+                    self.ensure_supers(li, &mut ws);
+                    let f = frame.as_ref();
+                    let one = link.supers.len() == 1;
+                    let nc = self.clusters.len();
+                    for sj in link.supers.clone() {
+                        let ms = if one {
+                            m
+                        } else {
+                            let w = &ws.cworld[3 * (nc + sj)..3 * (nc + sj) + 3];
+                            let r = self.supers[sj].bound[3];
+                            m & pack::<L, W>(&sdf_lanes::<L, true, W>(o, f, &w[0], &w[1], &w[2], r))
+                        };
+                        if !needs::<REPORT>(ms, *hit) {
                             continue;
                         }
-                        let mc = mc
-                            & pack::<L, W>(&sdf_lanes::<L, false, W>(o, f, cx, cy, cz, c.bound[3]));
-                        if !needs::<REPORT>(mc, *hit) {
-                            continue;
-                        }
-                        self.ensure_cluster(li, ci, &mut ws);
-                        let mut acc = [f32::INFINITY; L];
-                        for si in c.spheres.clone() {
-                            let t = sdf_lanes::<L, false, W>(
-                                o,
-                                f,
-                                &ws.world[3 * si],
-                                &ws.world[3 * si + 1],
-                                &ws.world[3 * si + 2],
-                                self.spheres[si][3],
+                        self.ensure_super(li, sj, &mut ws);
+                        for ci in self.supers[sj].spheres.clone() {
+                            let c = &self.clusters[ci];
+                            let (cx, cy, cz) = (
+                                &ws.cworld[3 * ci],
+                                &ws.cworld[3 * ci + 1],
+                                &ws.cworld[3 * ci + 2],
                             );
-                            min_lanes(&mut acc, &t);
+                            let mc = ms
+                                & pack::<L, W>(&sdf_lanes::<L, true, W>(
+                                    o, f, cx, cy, cz, c.bound[3],
+                                ));
+                            if !needs::<REPORT>(mc, *hit) {
+                                continue;
+                            }
+                            let mc = mc
+                                & pack::<L, W>(&sdf_lanes::<L, false, W>(
+                                    o, f, cx, cy, cz, c.bound[3],
+                                ));
+                            if !needs::<REPORT>(mc, *hit) {
+                                continue;
+                            }
+                            self.ensure_cluster(li, ci, &mut ws);
+                            let mut acc = [f32::INFINITY; L];
+                            for si in c.spheres.clone() {
+                                let t = sdf_lanes::<L, false, W>(
+                                    o,
+                                    f,
+                                    &ws.world[3 * si],
+                                    &ws.world[3 * si + 1],
+                                    &ws.world[3 * si + 2],
+                                    self.spheres[si][3],
+                                );
+                                min_lanes(&mut acc, &t);
+                            }
+                            *hit |= mc & pack::<L, W>(&acc);
                         }
-                        *hit |= mc & pack::<L, W>(&acc);
                     }
                 }
                 if REPORT && *hit & 1 != 0 && before & 1 == 0 {
@@ -2130,6 +2159,71 @@ impl FastChecker {
                 }
             }
         }
+    }
+
+    /// Lane `l` of a call (`frames`: the call's variable frames) against
+    /// the field `o`: link `li`'s super-clusters, clusters and spheres as
+    /// the lanes' descent tests them, for this lane alone and from its own
+    /// frames (the same positions and bounds in the same arithmetic, so the
+    /// same answer). When few lanes of a call reach a link's clusters, this
+    /// costs less than the descent in all lanes, which places the clusters
+    /// and reads the field in every lane. True when the lane is flagged.
+    #[inline(always)]
+    fn field_lane<const L: usize>(
+        &self,
+        li: usize,
+        o: &SdfObs,
+        frames: &[[f32; L]],
+        l: usize,
+    ) -> bool {
+        let lane = |k: usize| -> Option<[[f32; 1]; 12]> {
+            let f = frames.get(12 * k..12 * k + 12)?;
+            Some(std::array::from_fn(|j| [f[j][l]]))
+        };
+        let link = &self.links[li];
+        let (Some(fl), g) = (lane(link.var), o.frame.map(lane)) else {
+            return true;
+        };
+        let g = match g {
+            Some(Some(g)) => Some(g),
+            Some(None) => return true,
+            None => None,
+        };
+        let g = g.as_ref();
+        let one = link.supers.len() == 1;
+        for sj in link.supers.clone() {
+            let su = &self.supers[sj];
+            if !one {
+                let p = xform::<1>(&fl, su.bound[0], su.bound[1], su.bound[2]);
+                let t = sdf_lanes::<1, true, 0>(o, g, &p[0], &p[1], &p[2], su.bound[3]);
+                if pack::<1, 0>(&t) == 0 {
+                    continue;
+                }
+            }
+            for ci in su.spheres.clone() {
+                let c = &self.clusters[ci];
+                let p = xform::<1>(&fl, c.bound[0], c.bound[1], c.bound[2]);
+                let (x, y, z, r) = (&p[0], &p[1], &p[2], c.bound[3]);
+                if pack::<1, 0>(&sdf_lanes::<1, true, 0>(o, g, x, y, z, r)) == 0
+                    || pack::<1, 0>(&sdf_lanes::<1, false, 0>(o, g, x, y, z, r)) == 0
+                {
+                    continue;
+                }
+                let mut acc = [f32::INFINITY; 1];
+                for si in c.spheres.clone() {
+                    let s = self.spheres[si];
+                    let p = xform::<1>(&fl, s[0], s[1], s[2]);
+                    min_lanes(
+                        &mut acc,
+                        &sdf_lanes::<1, false, 0>(o, g, &p[0], &p[1], &p[2], s[3]),
+                    );
+                }
+                if pack::<1, 0>(&acc) != 0 {
+                    return true;
+                }
+            }
+        }
+        false
     }
 
     /// Link `li` (bounding centre `b`) against its obstacles of one kind
