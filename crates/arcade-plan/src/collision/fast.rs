@@ -181,8 +181,8 @@ const RAKE: usize = 16;
 /// clusters, and the descent in all lanes places every cluster and reads
 /// the field in every lane for the one or two that need it. In one process,
 /// alternating 40 rounds of `check_batch` over the `--rates` worlds with
-/// the official meshes (AVX-512): 1.18-1.20x mixed and 1.08-1.13x free
-/// with 2; 3 and 16 gave little more there, but a motion's raked points
+/// the official meshes (AVX-512), two runs: 1.18-1.27x mixed and
+/// 1.08-1.21x free with 2; 3 and 16 gave little more there, but a motion's raked points
 /// are alike and go on together, and plans were no faster with 4 and
 /// slower with 16 (`mbm_bench --repeat 3`, 100 problems, alternating).
 const LANE_BY_LANE_MAX: u32 = 2;
