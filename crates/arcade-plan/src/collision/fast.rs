@@ -182,9 +182,10 @@ const RAKE: usize = 16;
 /// the field in every lane for the one or two that need it. In one process,
 /// alternating 40 rounds of `check_batch` over the `--rates` worlds with
 /// the official meshes (AVX-512), two runs: 1.18-1.27x mixed and
-/// 1.08-1.21x free with 2; 3 and 16 gave little more there, but a motion's raked points
-/// are alike and go on together, and plans were no faster with 4 and
-/// slower with 16 (`mbm_bench --repeat 3`, 100 problems, alternating).
+/// 1.08-1.21x free with 2; 3 and 16 gave little more there, but a
+/// motion's raked points are alike and go on together, and plans were no
+/// faster with 4 and slower with 16 (`mbm_bench --repeat 3`, 100
+/// problems, alternating).
 const LANE_BY_LANE_MAX: u32 = 2;
 
 /// Joint values beyond this magnitude are treated as invalid.
@@ -2007,59 +2008,7 @@ impl FastChecker {
                         }
                     }
                 } else {
-                    self.ensure_supers(li, &mut ws);
-                    let f = frame.as_ref();
-                    let one = link.supers.len() == 1;
-                    let nc = self.clusters.len();
-                    for sj in link.supers.clone() {
-                        let ms = if one {
-                            m
-                        } else {
-                            let w = &ws.cworld[3 * (nc + sj)..3 * (nc + sj) + 3];
-                            let r = self.supers[sj].bound[3];
-                            m & pack::<L, W>(&sdf_lanes::<L, true, W>(o, f, &w[0], &w[1], &w[2], r))
-                        };
-                        if !needs::<REPORT>(ms, *hit) {
-                            continue;
-                        }
-                        self.ensure_super(li, sj, &mut ws);
-                        for ci in self.supers[sj].spheres.clone() {
-                            let c = &self.clusters[ci];
-                            let (cx, cy, cz) = (
-                                &ws.cworld[3 * ci],
-                                &ws.cworld[3 * ci + 1],
-                                &ws.cworld[3 * ci + 2],
-                            );
-                            let mc = ms
-                                & pack::<L, W>(&sdf_lanes::<L, true, W>(
-                                    o, f, cx, cy, cz, c.bound[3],
-                                ));
-                            if !needs::<REPORT>(mc, *hit) {
-                                continue;
-                            }
-                            let mc = mc
-                                & pack::<L, W>(&sdf_lanes::<L, false, W>(
-                                    o, f, cx, cy, cz, c.bound[3],
-                                ));
-                            if !needs::<REPORT>(mc, *hit) {
-                                continue;
-                            }
-                            self.ensure_cluster(li, ci, &mut ws);
-                            let mut acc = [f32::INFINITY; L];
-                            for si in c.spheres.clone() {
-                                let t = sdf_lanes::<L, false, W>(
-                                    o,
-                                    f,
-                                    &ws.world[3 * si],
-                                    &ws.world[3 * si + 1],
-                                    &ws.world[3 * si + 2],
-                                    self.spheres[si][3],
-                                );
-                                min_lanes(&mut acc, &t);
-                            }
-                            *hit |= mc & pack::<L, W>(&acc);
-                        }
-                    }
+                    self.field_lanes::<L, REPORT, W>(li, o, frame.as_ref(), m, hit, &mut ws);
                 }
                 if REPORT && *hit & 1 != 0 && before & 1 == 0 {
                     if report(li, &o.name, &o.members) {
@@ -2161,6 +2110,69 @@ impl FastChecker {
         }
     }
 
+    /// Link `li` against the field `o` in all lanes below its bound (`m`:
+    /// the lanes whose bound the field did not clear; `f`: the field's
+    /// variable frame, if it moves): super-clusters, clusters, then spheres,
+    /// marking the flagged lanes in `hit`.
+    #[inline(always)]
+    fn field_lanes<const L: usize, const REPORT: bool, const W: u8>(
+        &self,
+        li: usize,
+        o: &SdfObs,
+        f: Option<&[[f32; L]; 12]>,
+        m: u32,
+        hit: &mut u32,
+        ws: &mut World<'_, L>,
+    ) {
+        let link = &self.links[li];
+        self.ensure_supers(li, ws);
+        let one = link.supers.len() == 1;
+        let nc = self.clusters.len();
+        for sj in link.supers.clone() {
+            let ms = if one {
+                m
+            } else {
+                let w = &ws.cworld[3 * (nc + sj)..3 * (nc + sj) + 3];
+                let r = self.supers[sj].bound[3];
+                m & pack::<L, W>(&sdf_lanes::<L, true, W>(o, f, &w[0], &w[1], &w[2], r))
+            };
+            if !needs::<REPORT>(ms, *hit) {
+                continue;
+            }
+            self.ensure_super(li, sj, ws);
+            for ci in self.supers[sj].spheres.clone() {
+                let c = &self.clusters[ci];
+                let (cx, cy, cz) = (
+                    &ws.cworld[3 * ci],
+                    &ws.cworld[3 * ci + 1],
+                    &ws.cworld[3 * ci + 2],
+                );
+                let mc = ms & pack::<L, W>(&sdf_lanes::<L, true, W>(o, f, cx, cy, cz, c.bound[3]));
+                if !needs::<REPORT>(mc, *hit) {
+                    continue;
+                }
+                let mc = mc & pack::<L, W>(&sdf_lanes::<L, false, W>(o, f, cx, cy, cz, c.bound[3]));
+                if !needs::<REPORT>(mc, *hit) {
+                    continue;
+                }
+                self.ensure_cluster(li, ci, ws);
+                let mut acc = [f32::INFINITY; L];
+                for si in c.spheres.clone() {
+                    let t = sdf_lanes::<L, false, W>(
+                        o,
+                        f,
+                        &ws.world[3 * si],
+                        &ws.world[3 * si + 1],
+                        &ws.world[3 * si + 2],
+                        self.spheres[si][3],
+                    );
+                    min_lanes(&mut acc, &t);
+                }
+                *hit |= mc & pack::<L, W>(&acc);
+            }
+        }
+    }
+
     /// Lane `l` of a call (`frames`: the call's variable frames) against
     /// the field `o`: link `li`'s super-clusters, clusters and spheres as
     /// the lanes' descent tests them, for this lane alone and from its own
@@ -2181,13 +2193,12 @@ impl FastChecker {
             Some(std::array::from_fn(|j| [f[j][l]]))
         };
         let link = &self.links[li];
-        let (Some(fl), g) = (lane(link.var), o.frame.map(lane)) else {
+        let Some(fl) = lane(link.var) else {
             return true;
         };
-        let g = match g {
-            Some(Some(g)) => Some(g),
+        let g = match o.frame.map(lane) {
             Some(None) => return true,
-            None => None,
+            g => g.flatten(),
         };
         let g = g.as_ref();
         let one = link.supers.len() == 1;
