@@ -42,6 +42,9 @@
 //! - `--first-stage-iterations N` (default: `PlannerOptions`' default, 5000): how many
 //!   iterations the spheres alone grow the trees before the confirmed validator takes over
 //!   (with `--validator auto|confirmed`); 0 checks with the confirmed validator throughout.
+//! - `--range R`, `--opening-scale S`, `--opening-iterations N` (defaults: `PlannerOptions`'
+//!   defaults, 0.75, 5/3 and 150): the extension step, and the step of the first N
+//!   iterations as a multiple of it (0: none).
 //! - `--resolution RAD` (default: the planning validator's motion resolution, i.e.
 //!   `--planning-resolution`, or the fast checker's edge resolution with `--validator fast`):
 //!   the exact re-validation's joint step.
@@ -122,6 +125,8 @@ struct Args {
     balance_trees: bool,
     dynamic_domain: Option<DynamicDomain>,
     far_end_first: bool,
+    opening_scale: Option<f64>,
+    opening_iterations: Option<usize>,
     conservatism: usize,
     clear_tables: bool,
 }
@@ -170,6 +175,8 @@ fn parse_args() -> Result<Args, BoxError> {
         balance_trees: PlannerOptions::default().balance_trees,
         dynamic_domain: PlannerOptions::default().dynamic_domain,
         far_end_first: true,
+        opening_scale: None,
+        opening_iterations: None,
         conservatism: 0,
         clear_tables: true,
     };
@@ -203,6 +210,8 @@ fn parse_args() -> Result<Args, BoxError> {
                 }
             }
             "--range" => a.range = Some(positive(&flag, value()?.parse()?)?),
+            "--opening-scale" => a.opening_scale = Some(positive(&flag, value()?.parse()?)?),
+            "--opening-iterations" => a.opening_iterations = Some(value()?.parse()?),
             "--no-balance" => a.balance_trees = false,
             "--no-dynamic-domain" => a.dynamic_domain = None,
             "--dd-radius" => {
@@ -248,7 +257,7 @@ fn parse_args() -> Result<Args, BoxError> {
                     "mbm_bench [--mbm-dir DIR] [--sets a,b] [--limit N] [--urdf FILE] [--package-dir DIR] \
                      [--srdf FILE] [--time-limit-ms MS] [--seed S] [--repeat N] [--planning-resolution RAD] \
                      [--resolution RAD] [--validator auto|confirmed|fast|exact] [--fast-resolution RAD] \
-                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--no-balance] [--no-dynamic-domain] [--dd-radius R] [--no-far-end-first] [--no-clear-tables] [--first-stage-iterations N] \
+                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--opening-scale S] [--opening-iterations N] [--no-balance] [--no-dynamic-domain] [--dd-radius R] [--no-far-end-first] [--no-clear-tables] [--first-stage-iterations N] \
                      [--tabletop N] [--no-rates] [--conservatism N] [--json FILE]\n\
                      --repeat: plan each MBM problem N times and report the least time (default 1); \
                      --planning-resolution: motion-check joint step of the confirmed/exact validator \
@@ -256,7 +265,9 @@ fn parse_args() -> Result<Args, BoxError> {
                      exact re-validation of every returned path (default: the planning validator's); \
                      --coarse-resolution: motion step of the trees of lazy plans (default \
                      {DEFAULT_COARSE_RESOLUTION_RAD} rad; off: plan at the planning resolution); --range: \
-                     the planner's longest extension step (default: PlannerOptions' default); --no-balance: \
+                     the planner's longest extension step (default: PlannerOptions' default); --opening-scale, \
+                     --opening-iterations: the step of the first iterations (times the range) and how many (default: \
+                     PlannerOptions' defaults; --opening-iterations 0: none); --no-balance: \
                      the trees take turns instead of the smaller one extending; --no-dynamic-domain: plain \
                      RRT-Connect sampling; --dd-radius: the dynamic-domain radius of a node whose extension \
                      failed (default: DynamicDomain's default); --no-far-end-first: the trees' \
@@ -618,6 +629,12 @@ fn plan_one(
                 balance_trees: args.balance_trees,
                 dynamic_domain: args.dynamic_domain,
                 first_stage_iterations: args.first_stage_iterations,
+                opening_scale: args
+                    .opening_scale
+                    .unwrap_or(PlannerOptions::default().opening_scale),
+                opening_iterations: args
+                    .opening_iterations
+                    .unwrap_or(PlannerOptions::default().opening_iterations),
                 ..PlannerOptions::default()
             };
             e.insert(Planner::new(bounds, options)?)
@@ -1038,6 +1055,8 @@ fn run() -> Result<(), BoxError> {
             "planning_resolution": args.planning_resolution,
             "coarse_resolution": args.coarse_resolution,
             "range": args.range.unwrap_or(PlannerOptions::default().range),
+            "opening_scale": args.opening_scale.unwrap_or(PlannerOptions::default().opening_scale),
+            "opening_iterations": args.opening_iterations.unwrap_or(PlannerOptions::default().opening_iterations),
             "balance_trees": args.balance_trees,
             "dynamic_domain": args.dynamic_domain.map(|d| json!({"radius": d.radius, "alpha": d.alpha, "min_radius": d.min_radius})),
             "far_end_first": args.far_end_first,

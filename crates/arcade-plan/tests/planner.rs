@@ -101,10 +101,14 @@ fn cube(dof: usize, half: f64) -> Bounds {
     Bounds::new(vec![-half; dof], vec![half; dof]).unwrap()
 }
 
+/// The toy worlds' options: range 0.3 throughout (no opening: at 0.5 the
+/// narrow passage's staged plans need more than the first stage's 5000
+/// iterations for some seeds).
 fn options(seed: u64) -> PlannerOptions {
     PlannerOptions {
         seed,
         range: 0.3,
+        opening_iterations: 0,
         time_limit: None,
         ..PlannerOptions::default()
     }
@@ -543,6 +547,39 @@ fn invalid_start_and_goal_are_their_own_errors() {
     ));
 }
 
+/// The first `opening_iterations` step by `range * opening_scale`, later
+/// ones by `range`: in free space the trees meet within the opening, in
+/// edges longer than `range` but none longer than the opening's step;
+/// without an opening no edge is longer than `range`.
+#[test]
+fn the_opening_steps_by_its_own_range() {
+    let free = World {
+        dof: 2,
+        obstacles: vec![],
+    };
+    let (start, goal) = ([-1.8, -1.8], [1.8, 1.8]);
+    let longest = |opening_iterations: usize| {
+        let o = PlannerOptions {
+            try_direct: false,
+            range: 0.3,
+            opening_scale: 3.0,
+            opening_iterations,
+            time_limit: None,
+            ..PlannerOptions::default()
+        };
+        let mut planner = Planner::new(cube(2, 2.0), o).unwrap();
+        let sol = planner.plan(&start, &goal, &free).unwrap();
+        let w: Vec<&[f64]> = sol.path.waypoints().collect();
+        w.windows(2)
+            .map(|e| dist2(e[0], e[1]).sqrt())
+            .fold(0.0, f64::max)
+    };
+    let opened = longest(150);
+    assert!(opened > 0.3 + 1e-9 && opened <= 0.9 + 1e-9, "{opened}");
+    let plain = longest(0);
+    assert!(plain <= 0.3 + 1e-9, "{plain}");
+}
+
 #[test]
 fn bad_options_and_bounds_are_errors() {
     let bad_range = PlannerOptions {
@@ -562,6 +599,19 @@ fn bad_options_and_bounds_are_errors() {
         assert!(matches!(
             Planner::new(cube(2, 1.0), o),
             Err(PlanError::InvalidOption { .. })
+        ));
+    }
+    for opening_scale in [0.0, -1.0, f64::NAN, f64::INFINITY, 1e-5] {
+        let o = PlannerOptions {
+            opening_scale,
+            ..PlannerOptions::default()
+        };
+        assert!(matches!(
+            Planner::new(cube(2, 1.0), o),
+            Err(PlanError::InvalidOption {
+                name: "opening_scale",
+                ..
+            })
         ));
     }
     let mut planner = Planner::new(cube(2, 1.0), PlannerOptions::default()).unwrap();

@@ -118,6 +118,20 @@
 //! (`mbm_bench --limit 30`), 2592 / 2200 ms to 1658 / 1654 ms, 89 to 90 of
 //! the 120 solved.
 //!
+//! **The opening**: the first [`PlannerOptions::opening_iterations`] (150)
+//! iterations step by the range times [`PlannerOptions::opening_scale`]
+//! (5/3: 1.25 instead of 0.75). Most MotionBenchMaker problems over a table or at a box are
+//! solved in 100-300 iterations, and there longer steps meet in fewer
+//! of them; a cluttered problem (the bookshelves, about 2 600 iterations)
+//! goes on at 0.75 once the opening is over, keeping its trees. Range
+//! 1.25 throughout was as fast over the tables but took the bookshelves'
+//! median from 9.1 to 16.7 ms. Planned in one process with and without
+//! the opening, alternating (four plans each, the least time kept; 50
+//! problems per set, the official meshes), the median over problems of
+//! the time with it over the time without was 0.75 on `box_fetch`, 0.92
+//! on `table_pick_fetch`, 0.93 on `table_under_pick_fetch` and 1.02 on
+//! `bookshelf_small_fetch` (BENCHMARKS.md, 2026-12-22).
+//!
 //! Before any of this the start and goal are checked (finite, inside the bounds, valid)
 //! and the direct edge start -> goal is tried, which solves many table-top
 //! problems without a tree.

@@ -54,6 +54,20 @@ pub struct PlannerOptions {
     /// grows the trees before the second takes over. Default 5000: see the
     /// [module docs](super) for what it measured.
     pub first_stage_iterations: usize,
+    /// The step of the first [`opening_iterations`](Self::opening_iterations)
+    /// iterations (extensions and connections), as a multiple of
+    /// [`range`](Self::range), finite and positive: where start and goal
+    /// see each other through open space the trees meet in fewer, longer
+    /// steps; a cluttered problem goes on at `range` after them. Default
+    /// 5/3 (1.25 at the default range): see the [module docs](super) for
+    /// what it measured. It is tuned on arm problems: in the tests' 2-D
+    /// world with a passage 0.05 wide (range 0.3), staged plans with it
+    /// needed more than 5000 iterations for some seeds; set
+    /// `opening_iterations` to 0 there.
+    pub opening_scale: f64,
+    /// How many iterations step by `range * opening_scale` (0: none).
+    /// Default 150.
+    pub opening_iterations: usize,
 }
 
 /// The radii of dynamic-domain sampling ([`PlannerOptions::dynamic_domain`]).
@@ -97,6 +111,8 @@ impl Default for PlannerOptions {
             balance_trees: true,
             dynamic_domain: Some(DynamicDomain::default()),
             first_stage_iterations: 5000,
+            opening_scale: 5.0 / 3.0,
+            opening_iterations: 150,
         }
     }
 }
@@ -108,6 +124,14 @@ impl PlannerOptions {
                 name: "range",
                 value: self.range,
                 reason: "must be finite and at least 1e-4",
+            });
+        }
+        let opening = self.range * self.opening_scale;
+        if !(opening.is_finite() && opening >= MIN_RANGE && self.opening_scale > 0.0) {
+            return Err(PlanError::InvalidOption {
+                name: "opening_scale",
+                value: self.opening_scale,
+                reason: "must be positive, and its step (range times it) finite and at least 1e-4",
             });
         }
         if !(self.bounds_tolerance.is_finite() && self.bounds_tolerance >= 0.0) {
@@ -601,10 +625,14 @@ impl Planner {
         start_tree.reset(start);
         goal_tree.reset(goal);
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(options.seed);
-        let range = options.range;
         let mut side = Side::Start;
 
         for iteration in 0..options.max_iterations {
+            let range = if iteration < options.opening_iterations {
+                options.range * options.opening_scale
+            } else {
+                options.range
+            };
             if let Some(limit) = options.time_limit {
                 let elapsed = t0.elapsed();
                 if elapsed > limit {
