@@ -20,10 +20,16 @@ scene, both ends by IK, seeded), with collision checks per second for context.
 3. Prints one table: per set, ours vs OMPL (solved, median, p95) and the ratio of medians, with
    VAMP's and OMPL's published numbers (BENCHMARKS.md) as fixed reference lines.
 
+Steps 1 and 2 take turns set by set (ours on a set, then OMPL on it, then the next set; the
+table-top problems last), so that a machine whose speed drifts during the run (a shared or virtual
+one) slows both planners alike; ``--no-interleave`` runs ours on everything first, then OMPL. Each
+turn of ours starts ``mbm_bench`` again (about 40 s of setup with the official meshes' sphere
+covers, not in any plan time); the collision rates come from the first turn.
+
 Usage::
 
     python scripts/bench_planning.py --mbm-dir DIR [--limit N] [--sets a,b] [--tabletop 100]
-        [--time-limit 1.0] [--ompl-time-limit 1.0] [--resolution 0.01] [--no-ompl]
+        [--time-limit 1.0] [--ompl-time-limit 1.0] [--resolution 0.01] [--no-ompl] [--no-interleave]
         [--urdf FILE --srdf FILE]
         [--package-dir DIR] [--out results.json]
 
@@ -64,28 +70,70 @@ def target_dir() -> pathlib.Path:
     return pathlib.Path(os.environ.get("CARGO_TARGET_DIR", ROOT / "target"))
 
 
-def run_ours(args: argparse.Namespace, json_path: pathlib.Path) -> dict:
+def run_ours(
+    args: argparse.Namespace,
+    json_path: pathlib.Path,
+    sets: str | None = None,
+    tabletop: int | None = None,
+    rates: bool | None = None,
+) -> dict:
+    """``mbm_bench`` on ``sets`` (default ``--sets``; "" for none) and ``tabletop`` problems."""
+    sets = args.sets if sets is None else sets
+    tabletop = args.tabletop if tabletop is None else tabletop
+    rates = not args.no_rates if rates is None else rates
     cmd = ["cargo", "run", "--release", "-q", "-p", "arcade-plan", "--example", "mbm_bench", "--"]
     if args.mbm_dir:
         cmd += ["--mbm-dir", str(args.mbm_dir)]
-    if args.sets:
-        cmd += ["--sets", args.sets]
-    if args.limit:
-        cmd += ["--limit", str(args.limit)]
+    if sets:
+        cmd += ["--sets", sets]
+    if args.limit or sets == "":
+        cmd += ["--limit", str(args.limit if sets else 0)]
     if args.urdf:
         cmd += ["--urdf", str(args.urdf)]
     for d in args.package_dir or []:
         cmd += ["--package-dir", str(d)]
     if args.srdf:
         cmd += ["--srdf", str(args.srdf)]
-    cmd += ["--time-limit-ms", str(args.time_limit * 1e3), "--tabletop", str(args.tabletop)]
+    cmd += ["--time-limit-ms", str(args.time_limit * 1e3), "--tabletop", str(tabletop)]
     cmd += ["--seed", str(args.seed), "--json", str(json_path)]
     cmd += ["--resolution", str(args.resolution)]
-    if args.no_rates:
+    if not rates:
         cmd += ["--no-rates"]
     print("$", " ".join(cmd), flush=True)
     subprocess.run(cmd, cwd=ROOT, check=True)
     return json.loads(json_path.read_text())
+
+
+def mbm_sets(args: argparse.Namespace) -> list[str]:
+    """The MotionBenchMaker sets ``mbm_bench`` plans, in its order (sorted folder names)."""
+    if args.mbm_dir is None:
+        return []
+    if not args.mbm_dir.is_dir():
+        sys.exit(f"bench_planning: {args.mbm_dir}: not a folder of MotionBenchMaker sets")
+    only = set(args.sets.split(",")) if args.sets else None
+    missing = sorted((only or set()) - {d.name for d in args.mbm_dir.iterdir() if d.is_dir()})
+    if missing:
+        sys.exit(f"bench_planning: {args.mbm_dir}: no set named {', '.join(missing)}")
+    return sorted(
+        d.name
+        for d in args.mbm_dir.iterdir()
+        if d.is_dir()
+        and (only is None or d.name in only)
+        and any(f.name.startswith("request") and f.suffix == ".yaml" for f in d.iterdir())
+    )
+
+
+def merge(reports: list[dict]) -> dict:
+    """One report from the turns' reports: their problems in turn order, the first's config and
+    collision rates."""
+    out = dict(reports[0])
+    for key in ("mbm", "tabletop"):
+        out[key] = [p for r in reports for p in r.get(key, [])]
+    for r in reports:
+        if "rates" in r:
+            out["rates"] = r["rates"]
+            break
+    return out
 
 
 def load_native():
@@ -107,7 +155,9 @@ def load_native():
     return module
 
 
-def run_ompl(native, report: dict, args: argparse.Namespace) -> dict[tuple[str, str], dict]:
+def run_ompl(
+    native, report: dict, args: argparse.Namespace, t_start: float | None = None
+) -> dict[tuple[str, str], dict]:
     import numpy as np
     from ompl import base as ob
     from ompl import geometric as og
@@ -123,7 +173,7 @@ def run_ompl(native, report: dict, args: argparse.Namespace) -> dict[tuple[str, 
     srdf = cfg.get("srdf")
     problems = report.get("mbm", []) + report.get("tabletop", [])
     results: dict[tuple[str, str], dict] = {}
-    t_start = time.perf_counter()
+    t_start = time.perf_counter() if t_start is None else t_start
     for n, p in enumerate(problems):
         group = robot.group(p["group"], tip=p["tip"], held=p["held"])
         scene = p["scene_file"] or p["embedded_scene"]
@@ -175,7 +225,8 @@ def run_ompl(native, report: dict, args: argparse.Namespace) -> dict[tuple[str, 
         }
         if (n + 1) % 25 == 0:
             print(
-                f"  OMPL: {n + 1}/{len(problems)} problems, {time.perf_counter() - t_start:.0f} s",
+                f"  OMPL: {n + 1}/{len(problems)} problems, "
+                f"{time.perf_counter() - t_start:.0f} s since the start",
                 flush=True,
             )
     return results
@@ -270,6 +321,11 @@ def main() -> None:
         help="joint step (rad) of the exact re-check of every returned path, ours and OMPL's",
     )
     ap.add_argument("--no-ompl", action="store_true", help="skip the OMPL column")
+    ap.add_argument(
+        "--no-interleave",
+        action="store_true",
+        help="ours on every problem first, then OMPL (default: the two take turns set by set)",
+    )
     ap.add_argument("--no-rates", action="store_true", help="skip collision checks per second")
     ap.add_argument("--out", type=pathlib.Path, help="write all results as JSON")
     args = ap.parse_args()
@@ -280,9 +336,7 @@ def main() -> None:
         snapshot = pathlib.Path(tmp.name) / "fetch.urdf"
         shutil.copyfile(args.urdf, snapshot)
         args.urdf = snapshot
-    report = run_ours(args, pathlib.Path(tmp.name) / "ours.json")
-
-    ompl = None
+    native = None
     if not args.no_ompl:
         try:
             import ompl as _ompl  # noqa: F401
@@ -291,13 +345,40 @@ def main() -> None:
                 "OMPL is not installed (pip install ompl): the OMPL column is skipped", flush=True
             )
         else:
+            # Built before any plan, so that the build does not run beside either planner.
             native = load_native()
-            n = len(report.get("mbm", [])) + len(report.get("tabletop", []))
-            print(
-                f"\nOMPL RRTConnect on the same {n} problems (limit {args.ompl_time_limit} s each)",
-                flush=True,
+
+    def ompl_on(part: dict, t_start: float | None = None) -> dict:
+        n = len(part.get("mbm", [])) + len(part.get("tabletop", []))
+        print(
+            f"\nOMPL RRTConnect on the same {n} problems (limit {args.ompl_time_limit} s each)",
+            flush=True,
+        )
+        return run_ompl(native, part, args, t_start)
+
+    ompl = None if native is None else {}
+    sets = mbm_sets(args)
+    if args.no_interleave or native is None:
+        report = run_ours(args, pathlib.Path(tmp.name) / "ours.json")
+        if native is not None:
+            ompl = ompl_on(report)
+    else:
+        # Turns: ours on a set, OMPL on it; the table-top problems last.
+        turns = [(s, 0) for s in sets] + ([("", args.tabletop)] if args.tabletop else [])
+        if not turns:
+            sys.exit("bench_planning: no problems (no MotionBenchMaker set and --tabletop 0)")
+        parts, t_start = [], time.perf_counter()
+        for k, (name, tabletop) in enumerate(turns):
+            part = run_ours(
+                args,
+                pathlib.Path(tmp.name) / f"ours{k}.json",
+                sets=name,
+                tabletop=tabletop,
+                rates=k == 0 and not args.no_rates,
             )
-            ompl = run_ompl(native, report, args)
+            parts.append(part)
+            ompl.update(ompl_on(part, t_start))
+        report = merge(parts)
 
     print("\n## Planning, side by side (one thread; times are wall-clock per plan)\n")
     print(table(report, ompl))

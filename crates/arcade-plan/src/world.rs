@@ -273,7 +273,7 @@ const EXACT_RAKE: usize = 16;
 ///   [`resolution_rad`](Self::resolution_rad) (by default the exact checker's
 ///   motion resolution, [`DEFAULT_MOTION_RESOLUTION_RAD`](crate::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD) = 0.01 rad), both
 ///   ends included: with [`Confirmed::with_far_end_first`] the far end
-///   (`b`) first, then every point by the fast checker (raked, SIMD lanes; see
+///   (`b`) first, then every other point by the fast checker (raked, SIMD lanes; see
 ///   [`FastChecker::is_motion_valid_confirmed`]), and only the points it
 ///   flags are checked exactly, on the pairs it flags. Of each round of
 ///   flagged points, the fast checker's inscribed spheres first try to
@@ -504,10 +504,14 @@ impl<'a> Confirmed<'a> {
         if self.far_end_first && !self.exact_flagged(b) {
             return false;
         }
-        self.fast
-            .is_motion_valid_proving(a, b, self.resolution_rad, &mut |q, tried| {
-                self.exact_flagged_with(q, !tried)
-            })
+        // A far end found valid is not tested again.
+        self.fast.is_motion_valid_proving(
+            a,
+            b,
+            self.resolution_rad,
+            self.far_end_first,
+            &mut |q, tried| self.exact_flagged_with(q, !tried),
+        )
     }
 
     /// Whether configuration `q` is free of the exact geometry (limits not
@@ -569,8 +573,14 @@ impl StateValidator for SpheresOnly<'_> {
         exact.static_contact().is_none()
             && exact.within_limits(a)
             && exact.within_limits(b)
-            && (!self.far_end_first || self.fast.is_valid(b))
-            && self.fast.is_motion_valid_at(a, b, self.resolution_rad)
+            && if self.far_end_first {
+                self.fast.is_valid(b)
+                    && self
+                        .fast
+                        .is_motion_valid_at_far_passed(a, b, self.resolution_rad)
+            } else {
+                self.fast.is_motion_valid_at(a, b, self.resolution_rad)
+            }
     }
 
     fn motion_resolution(&self) -> Option<f64> {

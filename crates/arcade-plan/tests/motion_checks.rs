@@ -240,6 +240,38 @@ fn edge_points_are_the_same_both_ways_and_stay_between_the_ends() {
     assert_eq!(EdgePoints::new(&a, &a, 0.1).unwrap().steps(), 1);
 }
 
+/// Both orders of an edge's points visit every point exactly once; the
+/// first `spread` of either are the same points, spread along the whole
+/// edge (no gap between them wider than `ceil(len / spread)` steps, both
+/// ends within that of `a` and `b`), and `spread_first` then takes the rest
+/// in order from `a`.
+#[test]
+fn the_orders_of_an_edge_visit_every_point_once_spread_first() {
+    for steps in 1..200usize {
+        let end = [steps as f64];
+        let e = EdgePoints::new(&[0.0], &end, 1.0).unwrap();
+        assert_eq!(e.steps(), steps);
+        let points = e.len();
+        for spread in [1, 2, 3, 4, 7, 8, 16, 300] {
+            let every = points.div_ceil(spread);
+            let raked: Vec<usize> = e.raked(spread).collect();
+            let first: Vec<usize> = e.spread_first(spread).collect();
+            for order in [&raked, &first] {
+                let mut sorted = order.to_vec();
+                sorted.sort_unstable();
+                assert_eq!(sorted, (0..points).collect::<Vec<_>>(), "{steps} {spread}");
+            }
+            let head = points.div_ceil(every);
+            assert_eq!(raked[..head], first[..head], "{steps} {spread}");
+            assert_eq!(first[0], 0);
+            assert!(first[head - 1] + every >= points, "{steps} {spread}");
+            assert!(first[..head].windows(2).all(|w| w[1] - w[0] == every));
+            assert!(first[head..].windows(2).all(|w| w[0] < w[1]));
+            assert!(first[head..].iter().all(|i| i % every != 0));
+        }
+    }
+}
+
 /// Counts of one grazing run, for the report.
 #[derive(Debug, Default)]
 struct Grazing {
@@ -404,6 +436,30 @@ fn agreement(
                 ok,
                 v.is_motion_valid(&b, &a),
                 "{label}: edge {i}, {name}, reversed"
+            );
+        }
+        // The spheres alone (the first stage of staged plans) answer the
+        // same with the far end first, which leaves the far end out of the
+        // raked check: every point at the resolution passes the spheres.
+        let spheres = confirmed.spheres_only();
+        let far_first = confirmed.with_far_end_first(true);
+        let spheres_far = far_first.spheres_only();
+        let edge = EdgePoints::new(&a, &b, res).unwrap();
+        let mut q = vec![0.0; a.len()];
+        let pointwise = (0..edge.len()).all(|k| {
+            edge.point(k, &mut q);
+            spheres.is_valid(&q)
+        });
+        for (x, y) in [(&a, &b), (&b, &a)] {
+            assert_eq!(
+                spheres.is_motion_valid(x, y),
+                pointwise,
+                "{label}: edge {i}"
+            );
+            assert_eq!(
+                spheres_far.is_motion_valid(x, y),
+                pointwise,
+                "{label}: edge {i}"
             );
         }
         for q in [&a, &b] {

@@ -122,9 +122,12 @@
 //!   `a -> b` is cut into `n = ceil(max_k |b_k - a_k| / resolution)` steps
 //!   (default resolution 0.05 rad, [`DEFAULT_RESOLUTION_RAD`]; both ends
 //!   included; the points are [`EdgePoints`], the same for `b -> a`) and the
-//!   `n + 1` points are dealt to the lanes so that each round tests points
-//!   spread along the whole edge: a collision anywhere is found in the first
-//!   rounds. [`FastChecker::is_motion_valid_confirmed`] does the same at a
+//!   `n + 1` points are dealt to the lanes so that the first round tests
+//!   points spread along the whole edge (a collision anywhere is found in
+//!   the first rounds), the later ones runs of neighbouring points (they
+//!   mostly pass or fail the same bounds, so a call descends fewer of the
+//!   hierarchies' levels than for points spread apart;
+//!   [`EdgePoints::spread_first`]). [`FastChecker::is_motion_valid_confirmed`] does the same at a
 //!   resolution the caller gives and hands every point the spheres flag to a
 //!   confirming check (the exact one, in [`crate::world::Confirmed`]) instead
 //!   of rejecting the edge.
@@ -173,8 +176,14 @@ pub const MAX_MOVING_LINKS: usize = 64;
 pub const DEFAULT_RESOLUTION_RAD: f64 = 0.05;
 /// Default inflation of every robot sphere against `f32` round-off (m).
 pub const DEFAULT_PADDING_M: f64 = 1e-4;
-/// Points of an edge spread along it per round of the raked edge check.
-const RAKE: usize = 16;
+/// Least number of points of an edge spread along it in the first round of
+/// the raked edge check (the motion kernel's lanes when more); the rest
+/// follow in runs of neighbours ([`EdgePoints::spread_first`]). Against
+/// every round spread (16 virtual lanes, [`EdgePoints::raked`]), in one
+/// process, alternating (`mbm_bench`, 150 MotionBenchMaker box and table
+/// problems with the official meshes, AVX2): the median per-problem plan
+/// time ratio 0.94-0.96, the same iterations; see BENCHMARKS.md.
+const SPREAD: usize = 8;
 /// Lanes that the descent below a link's bound into a field tests one at a
 /// time ([`FastChecker::field_lane`]) where no more than this many go on:
 /// the lanes of a batch of unrelated configurations rarely need the same
@@ -318,9 +327,10 @@ impl Kernel {
     }
 
     /// The kernel motion checks use by default: [`Kernel::best`], the
-    /// widest. Raked edge points are spread along the edge, so the lanes of
-    /// one call need different parts of the hierarchy, and with 16 lanes the
-    /// union of what they need grows: while the distance fields' bounds were
+    /// widest. When every call's edge points were spread along the edge
+    /// (before [`EdgePoints::spread_first`]), the lanes of one call needed
+    /// different parts of the hierarchy, and with 16 lanes the union of what
+    /// they need grows: while the distance fields' bounds were
     /// read lane by lane, AVX2 was the faster for motions. With the fields
     /// read by one gather instruction (AVX-512 gained 1.5x in rate, AVX2
     /// 1.2x), AVX-512 is, on the project's AVX-512 machine (`mbm_bench
@@ -1580,23 +1590,42 @@ impl FastChecker {
         resolution_rad: f64,
         confirm: &mut dyn FnMut(&[f64]) -> bool,
     ) -> bool {
-        self.rake(a, b, resolution_rad, false, &mut |points, mut flagged| {
-            while flagged != 0 {
-                let lane = flagged.trailing_zeros() as usize;
-                flagged &= flagged - 1;
-                if !confirm(&points[lane][..self.dof]) {
-                    return false;
+        self.rake(
+            a,
+            b,
+            resolution_rad,
+            false,
+            false,
+            &mut |points, mut flagged| {
+                while flagged != 0 {
+                    let lane = flagged.trailing_zeros() as usize;
+                    flagged &= flagged - 1;
+                    if !confirm(&points[lane][..self.dof]) {
+                        return false;
+                    }
                 }
-            }
-            true
-        })
+                true
+            },
+        )
     }
 
     /// Whether the motion `a -> b` passes the sphere model at every point
     /// at `resolution_rad` (the raked check, stopping at the first flagged
     /// point): [`StateValidator::is_motion_valid`] at another resolution.
     pub fn is_motion_valid_at(&self, a: &[f64], b: &[f64], resolution_rad: f64) -> bool {
-        self.rake(a, b, resolution_rad, true, &mut |_, _| false)
+        self.rake(a, b, resolution_rad, true, false, &mut |_, _| false)
+    }
+
+    /// [`is_motion_valid_at`](Self::is_motion_valid_at) where the caller
+    /// found the far end `b` valid (`self.is_valid(b)`), which is then not
+    /// tested again. The same answer for such a `b`.
+    pub(crate) fn is_motion_valid_at_far_passed(
+        &self,
+        a: &[f64],
+        b: &[f64],
+        resolution_rad: f64,
+    ) -> bool {
+        self.rake(a, b, resolution_rad, true, true, &mut |_, _| false)
     }
 
     /// [`is_motion_valid_confirmed`](Self::is_motion_valid_confirmed) with
@@ -1608,35 +1637,45 @@ impl FastChecker {
     /// the proof was tried at `q` (and failed), so that it need not try it
     /// again. The answer is `is_motion_valid_confirmed`'s with a `confirm`
     /// that finds every contact a proof finds (the exact checker does).
+    /// With `far_end_passed` the far end `b` is not tested: the caller found
+    /// it valid the way `confirm` would.
     pub(crate) fn is_motion_valid_proving(
         &self,
         a: &[f64],
         b: &[f64],
         resolution_rad: f64,
+        far_end_passed: bool,
         confirm: &mut dyn FnMut(&[f64], bool) -> bool,
     ) -> bool {
-        self.rake(a, b, resolution_rad, false, &mut |points, flagged| {
-            let tried = flagged != 0 && self.proofs.should_try();
-            let mut rest = flagged;
-            while tried && rest != 0 {
-                let lane = rest.trailing_zeros() as usize;
-                rest &= rest - 1;
-                let proven = self.proves_contact_at(&points[lane][..self.dof]);
-                self.proofs.record(proven);
-                if proven {
-                    return false;
+        self.rake(
+            a,
+            b,
+            resolution_rad,
+            false,
+            far_end_passed,
+            &mut |points, flagged| {
+                let tried = flagged != 0 && self.proofs.should_try();
+                let mut rest = flagged;
+                while tried && rest != 0 {
+                    let lane = rest.trailing_zeros() as usize;
+                    rest &= rest - 1;
+                    let proven = self.proves_contact_at(&points[lane][..self.dof]);
+                    self.proofs.record(proven);
+                    if proven {
+                        return false;
+                    }
                 }
-            }
-            let mut rest = flagged;
-            while rest != 0 {
-                let lane = rest.trailing_zeros() as usize;
-                rest &= rest - 1;
-                if !confirm(&points[lane][..self.dof], tried) {
-                    return false;
+                let mut rest = flagged;
+                while rest != 0 {
+                    let lane = rest.trailing_zeros() as usize;
+                    rest &= rest - 1;
+                    if !confirm(&points[lane][..self.dof], tried) {
+                        return false;
+                    }
                 }
-            }
-            true
-        })
+                true
+            },
+        )
     }
 
     /// Whether the inscribed spheres prove a contact at `q` (see
@@ -1652,18 +1691,22 @@ impl FastChecker {
     }
 
     /// The raked edge check: the points of `a -> b` at `resolution` dealt to
-    /// the lanes so that each round tests points spread along the whole
-    /// edge; `on_flagged(points, flagged)` decides each round the kernel
+    /// the lanes, the first round's spread along the whole edge, the
+    /// others' in runs of neighbours ([`EdgePoints::spread_first`]);
+    /// `on_flagged(points, flagged)` decides each round the kernel
     /// flags points in (`flagged`: a bit per lane; `points[lane]`: that
     /// lane's point, its first `dof` values), false rejecting the motion. With `any`, the kernel
     /// stops at the first flagged lane of a round (the others' bits are then
-    /// incomplete): only right when `on_flagged` rejects every point.
+    /// incomplete): only right when `on_flagged` rejects every point. With
+    /// `far_end_passed`, the far end `b` is left out: the caller found it
+    /// valid (with the answer this check would give it).
     fn rake(
         &self,
         a: &[f64],
         b: &[f64],
         resolution: f64,
         any: bool,
+        far_end_passed: bool,
         on_flagged: &mut dyn FnMut(&RakeRound, u32) -> bool,
     ) -> bool {
         let dof = self.dof;
@@ -1674,12 +1717,18 @@ impl FastChecker {
             return false;
         };
         let lanes = self.motion_kernel.lanes();
-        // The raking order (`EdgePoints::raked`): RAKE virtual lanes, virtual
-        // lane v taking points v * rounds + round, so that consecutive checks
-        // are spread along the whole edge; consecutive entries of that order fill the kernel's lanes
-        // (one kernel call per virtual round at 16 lanes, 16 calls with the
-        // scalar kernel). The answer does not depend on the kernel.
-        let mut order = edge.raked(RAKE);
+        // The order (`EdgePoints::spread_first`): a kernel call's worth of
+        // points spread along the edge (at least SPREAD: 8 calls with the
+        // scalar kernel), where a blocked motion is most often found, then
+        // the others from `a` on, consecutive entries filling the kernel's
+        // lanes. Neighbours 0.01 rad apart mostly pass or fail the same
+        // bounds, so a call of them descends the hierarchies about as far as
+        // one lane does, where points spread apart need the union of their
+        // descents. The answer does not depend on the kernel or the order.
+        let far = edge.steps();
+        let mut order = edge
+            .spread_first(lanes.max(SPREAD))
+            .filter(move |&i| !(far_end_passed && i == far));
         let mut buf = [[0.0f64; MAX_DOF]; 16];
         loop {
             let mut used = 0u32;
@@ -3093,7 +3142,7 @@ impl StateValidator for FastChecker {
     }
 
     fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
-        self.rake(a, b, self.resolution, true, &mut |_, _| false)
+        self.rake(a, b, self.resolution, true, false, &mut |_, _| false)
     }
 
     fn motion_resolution(&self) -> Option<f64> {

@@ -154,6 +154,30 @@ impl<'a> EdgePoints<'a> {
             .filter(move |&i| i < points)
     }
 
+    /// Every point index once: `spread` points spread along the whole
+    /// segment first (every `ceil(len / spread)`-th, as the first round of
+    /// [`raked`](Self::raked)), then all the others in order from `a`. A
+    /// check that stops at the first collision still meets a blocked stretch
+    /// in the first round wherever it lies, and the points after it come in
+    /// runs of neighbours, which a SIMD check of several points at once
+    /// tests more cheaply than points spread apart (their hierarchies of
+    /// bounds pass or fail alike).
+    ///
+    /// ```
+    /// use arcade_plan::collision::EdgePoints;
+    /// let e = EdgePoints::new(&[0.0], &[0.9], 0.1).unwrap(); // 10 points
+    /// let order: Vec<usize> = e.spread_first(4).collect();
+    /// assert_eq!(order, [0, 3, 6, 9, 1, 2, 4, 5, 7, 8]);
+    /// ```
+    pub fn spread_first(&self, spread: usize) -> impl Iterator<Item = usize> + use<> {
+        let (points, spread) = (self.len(), spread.max(1));
+        let every = points.div_ceil(spread);
+        let first = (0..spread)
+            .map(move |v| v * every)
+            .filter(move |&i| i < points);
+        first.chain((0..points).filter(move |&i| i % every != 0))
+    }
+
     /// Position of point `i` (counted from `a`) along `a -> b`: `i / n`.
     pub fn fraction(&self, i: usize) -> f64 {
         i as f64 / self.steps as f64
