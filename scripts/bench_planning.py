@@ -86,8 +86,9 @@ def run_ours(
         cmd += ["--mbm-dir", str(args.mbm_dir)]
     if sets:
         cmd += ["--sets", sets]
-    if args.limit or sets == "":
-        cmd += ["--limit", str(args.limit if sets else 0)]
+    limit = 0 if sets == "" else args.limit
+    if limit or sets == "":
+        cmd += ["--limit", str(limit)]
     if args.urdf:
         cmd += ["--urdf", str(args.urdf)]
     for d in args.package_dir or []:
