@@ -6,22 +6,29 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+# Each stage's wall time, so a slow CI run shows where its time went.
+stage_start=$SECONDS
+stage() {
+    echo "== $1 (at $SECONDS s; the stage before took $((SECONDS - stage_start)) s)"
+    stage_start=$SECONDS
+}
+
 if ! command -v cargo >/dev/null 2>&1; then
     echo "error: cargo not found: install Rust (https://rustup.rs) 1.89 or newer" >&2
     exit 2
 fi
 
 if [ "${ARCADE_SKIP_LINT:-0}" != 1 ]; then
-    echo "== cargo fmt --check"
+    stage "cargo fmt --check"
     cargo fmt --all --check
-    echo "== cargo clippy -D warnings"
+    stage "cargo clippy -D warnings"
     cargo clippy --workspace --all-targets --locked -- -D warnings
 fi
 
-echo "== cargo test"
+stage "cargo test"
 cargo test --workspace --exclude arcade-py --locked
 
-echo "== Python package (pip install '.[test]')"
+stage "Python package (pip install '.[test]')"
 venv="${ARCADE_VENV:-.venv}"
 if [ ! -x "$venv/bin/python" ]; then
     python3 -m venv "$venv"
@@ -44,6 +51,7 @@ pip_install() {
 "$venv/bin/python" -m pip install --quiet --upgrade pip
 pip_install ".[test]"
 
-echo "== pytest"
+stage "pytest"
 # Run from outside the source tree so the installed package is the one tested.
-"$venv/bin/python" -m pytest -q -p no:cacheprovider --rootdir . python/tests tests "$@"
+"$venv/bin/python" -m pytest -q -p no:cacheprovider --durations=15 --rootdir . python/tests tests "$@"
+stage "done"
