@@ -3,6 +3,10 @@
 # Usage: scripts/test.sh            (from a fresh clone; installs what it needs)
 # Env:   ARCADE_VENV=DIR            where the Python environment goes (default .venv)
 #        ARCADE_SKIP_LINT=1         skip fmt/clippy (faster local runs)
+#        ARCADE_CLI=FILE            the arcade-cli binary the end-to-end tests run (default: the one
+#                                   `cargo test` built)
+#        ARCADE_WRITE_SAMPLE_DATASET=FILE  the write_sample_dataset example the MCAP reader tests
+#                                   run (default: the one `cargo test` built)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -27,6 +31,19 @@ fi
 
 stage "cargo test"
 cargo test --workspace --exclude arcade-py --locked
+
+# The end-to-end tests run the CLI and an example that `cargo test` just built. Building them again
+# with `cargo build -p arcade-cli` or `cargo run -p arcade-core` would resolve the dependencies'
+# features for that one package (serde, zerocopy and either differ from the workspace's with its
+# dev-dependencies) and compile much of the graph a second time.
+target_dir="$(cargo metadata --format-version 1 --no-deps --locked |
+    python3 -c 'import json, sys; print(json.load(sys.stdin)["target_directory"])')"
+if [ -z "${ARCADE_CLI:-}" ] && [ -x "$target_dir/debug/arcade-cli" ]; then
+    export ARCADE_CLI="$target_dir/debug/arcade-cli"
+fi
+if [ -z "${ARCADE_WRITE_SAMPLE_DATASET:-}" ] && [ -x "$target_dir/debug/examples/write_sample_dataset" ]; then
+    export ARCADE_WRITE_SAMPLE_DATASET="$target_dir/debug/examples/write_sample_dataset"
+fi
 
 stage "Python package (pip install '.[test]')"
 venv="${ARCADE_VENV:-.venv}"

@@ -9,6 +9,7 @@ package and ``mcap-ros2-support`` and compare every value with the sidecar.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import subprocess
 from collections import defaultdict
@@ -25,24 +26,22 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 SEPARATOR = "=" * 80
 
 
-def _generate(directory: Path, *flags: str) -> tuple[Path, dict]:
+def _writer() -> list[str]:
+    """The command that runs the example: $ARCADE_WRITE_SAMPLE_DATASET (a built example, as
+    scripts/test.sh passes the one its `cargo test` built), else `cargo run` on this checkout."""
+    exe = os.environ.get("ARCADE_WRITE_SAMPLE_DATASET")
+    if exe:
+        return [exe]
     cargo = shutil.which("cargo")
     if cargo is None:
         pytest.skip("cargo is needed to build the example that writes the files")
+    return [cargo, "run", "-q", "-p", "arcade-core", "--example", "write_sample_dataset", "--"]
+
+
+def _generate(directory: Path, *flags: str) -> tuple[Path, dict]:
     out = directory / ("bag.mcap" if flags else "dataset.mcap")
     subprocess.run(
-        [
-            cargo,
-            "run",
-            "-q",
-            "-p",
-            "arcade-core",
-            "--example",
-            "write_sample_dataset",
-            "--",
-            str(out),
-            *flags,
-        ],
+        [*_writer(), str(out), *flags],
         cwd=REPO_ROOT,
         check=True,
         timeout=1800,
