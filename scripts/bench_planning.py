@@ -17,19 +17,29 @@ scene, both ends by IK, seeded), with collision checks per second for context.
    and OUR exact collision checker (``arcade._native.CollisionChecker``, parry3d) as its state
    validity checker, called from Python. OMPL's returned paths are re-validated by the same exact
    check at the same ``--resolution``. OMPL's time is the wall-clock time of ``SimpleSetup.solve`` (setup excluded), like ours.
-3. Prints one table: per set, ours vs OMPL (solved, median, p95) and the ratio of medians, with
-   VAMP's and OMPL's published numbers (BENCHMARKS.md) as fixed reference lines.
+3. Where ``import vamp`` works (``pip install vamp-planner``: VAMP, Kingston, Thomason et al.), plans
+   the same MBM problems with VAMP's RRT-Connect (``vamp.fetch.rrtc``) with the settings of VAMP's
+   own MBM evaluation (range 1.0, up to 1e6 iterations, dynamic domains, the Halton sampler), its
+   own Fetch sphere model and its scene shapes (cylinders as capsules, as cuboids in the ``box``
+   set), each scene read from the same MoveIt YAML. VAMP's time is its own
+   ``PlanningResult.nanoseconds`` (no Python in it); its paths are re-validated by our exact check
+   like OMPL's. ``--no-vamp`` skips it.
+4. Prints one table: per set, ours vs OMPL (solved, median, p95) and the ratio of medians, with
+   VAMP's and OMPL's published numbers (BENCHMARKS.md) as fixed reference lines; and, where VAMP
+   ran, a second one: ours vs VAMP on the MBM problems.
 
-Steps 1 and 2 take turns set by set (ours on a set, then OMPL on it, then the next set; the
-table-top problems last), so that a machine whose speed drifts during the run (a shared or virtual
-one) slows both planners alike; ``--no-interleave`` runs ours on everything first, then OMPL. Each
+Steps 1-3 take turns set by set (ours on a set, then OMPL and VAMP on it, then the next set; the
+table-top problems, which VAMP does not plan, last), so that a machine whose speed drifts during
+the run (a shared or virtual one) slows all planners alike; ``--no-interleave`` runs ours on
+everything first, then OMPL, then VAMP. Each
 turn of ours starts ``mbm_bench`` again (about 40 s of setup with the official meshes' sphere
 covers, not in any plan time); the collision rates come from the first turn.
 
 Usage::
 
     python scripts/bench_planning.py --mbm-dir DIR [--limit N] [--sets a,b] [--tabletop 100]
-        [--time-limit 1.0] [--ompl-time-limit 1.0] [--resolution 0.01] [--no-ompl] [--no-interleave]
+        [--time-limit 1.0] [--ompl-time-limit 1.0] [--vamp-time-limit 1.0] [--resolution 0.01]
+        [--no-ompl] [--no-vamp] [--no-interleave]
         [--urdf FILE --srdf FILE]
         [--package-dir DIR] [--out results.json]
 
@@ -42,6 +52,7 @@ from __future__ import annotations
 import argparse
 import importlib.machinery
 import importlib.util
+import itertools
 import json
 import math
 import os
@@ -156,6 +167,24 @@ def load_native():
     return module
 
 
+def robot_of(native, cfg: dict):
+    """The robot and SRDF that our planner's report names, for the other planners' re-checks."""
+    if cfg.get("urdf"):
+        robot = native.Robot.from_urdf(cfg["urdf"], package_dirs=cfg.get("package_dirs") or None)
+    else:
+        robot = native.Robot.fetch()
+    return robot, cfg.get("srdf")
+
+
+def progress(who: str, done: int, total: int, t_start: float) -> None:
+    """A line every 25 problems."""
+    if done % 25 == 0:
+        print(
+            f"  {who}: {done}/{total} problems, {time.perf_counter() - t_start:.0f} s since the start",
+            flush=True,
+        )
+
+
 def run_ompl(
     native, report: dict, args: argparse.Namespace, t_start: float | None = None
 ) -> dict[tuple[str, str], dict]:
@@ -166,12 +195,7 @@ def run_ompl(
 
     # Invalid starts and goals are counted in the table; OMPL need not log each one.
     ou.setLogLevel(ou.LogLevel.LOG_NONE)
-    cfg = report["config"]
-    if cfg.get("urdf"):
-        robot = native.Robot.from_urdf(cfg["urdf"], package_dirs=cfg.get("package_dirs") or None)
-    else:
-        robot = native.Robot.fetch()
-    srdf = cfg.get("srdf")
+    robot, srdf = robot_of(native, report["config"])
     problems = report.get("mbm", []) + report.get("tabletop", [])
     results: dict[tuple[str, str], dict] = {}
     t_start = time.perf_counter() if t_start is None else t_start
@@ -224,13 +248,176 @@ def run_ompl(
             "valid": valid_path,
             "checks": calls[0],
         }
-        if (n + 1) % 25 == 0:
-            print(
-                f"  OMPL: {n + 1}/{len(problems)} problems, "
-                f"{time.perf_counter() - t_start:.0f} s since the start",
-                flush=True,
-            )
+        progress("OMPL", n + 1, len(problems), t_start)
     return results
+
+
+def _rotation_xyzw(q):
+    """Rotation matrix of a unit quaternion given as (x, y, z, w), MoveIt's order."""
+    import numpy as np
+
+    x, y, z, w = (float(v) for v in q)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def _pose(p: dict | None):
+    """The 4x4 transform of a MoveIt pose (position, orientation x y z w); identity for None."""
+    import numpy as np
+
+    t = np.eye(4)
+    if p:
+        t[:3, :3] = _rotation_xyzw(p.get("orientation", [0, 0, 0, 1]))
+        t[:3, 3] = p.get("position", [0, 0, 0])
+    return t
+
+
+def vamp_environment(vamp, scene_file: str, set_name: str):
+    """A VAMP environment of a MoveIt PlanningScene YAML file, with the choices of VAMP's own MBM
+    evaluation (its published numbers): boxes as cuboids, spheres as spheres, cylinders as capsules
+    except in the ``box`` set, where they are cuboids (a top-down grasp of the can that a capsule's
+    caps would block)."""
+    import yaml
+    from vamp.transformations import euler_from_matrix
+
+    data = yaml.safe_load(pathlib.Path(scene_file).read_text())
+    env = vamp.Environment()
+    for obj in (data.get("world") or {}).get("collision_objects") or []:
+        base = _pose(obj.get("pose"))
+        for prim, prim_pose in zip(obj.get("primitives") or [], obj.get("primitive_poses") or []):
+            t = base @ _pose(prim_pose)
+            center = t[:3, 3].tolist()
+            euler = [float(a) for a in euler_from_matrix(t)]
+            dims = [float(d) for d in prim["dimensions"]]
+            kind = prim["type"]
+            if kind == "box":
+                env.add_cuboid(vamp.Cuboid(center, euler, [d / 2 for d in dims]))
+            elif kind == "sphere":
+                env.add_sphere(vamp.Sphere(center, dims[0]))
+            elif kind == "cylinder":
+                length, radius = dims[0], dims[1]
+                if set_name.startswith("box"):
+                    env.add_cuboid(vamp.Cuboid(center, euler, [radius, radius, length / 2]))
+                else:
+                    env.add_capsule(vamp.Cylinder(center, euler, radius, length))
+            else:
+                raise ValueError(f"{scene_file}: primitive type {kind!r} has no VAMP shape")
+    return env
+
+
+def run_vamp(
+    vamp, native, report: dict, args: argparse.Namespace, t_start: float | None = None
+) -> dict[tuple[str, str], dict]:
+    """VAMP's RRT-Connect (``vamp.fetch.rrtc``) on the report's MBM problems, with the settings of
+    VAMP's own MBM evaluation (range 1.0 for the Fetch, up to 1e6 iterations and samples, dynamic
+    domains, the Halton sampler reset before each problem), its own Fetch sphere model and
+    motion resolution. The time is VAMP's own planning time (``PlanningResult.nanoseconds``, no
+    Python in it); a plan over ``--vamp-time-limit`` counts as unsolved, as ours and OMPL's time
+    out. Its paths are re-validated by our exact checker like OMPL's."""
+    import numpy as np
+
+    robot, srdf = robot_of(native, report["config"])
+    names = list(vamp.fetch.joint_names())
+    settings = vamp.RRTCSettings()
+    settings.range = 1.0
+    settings.max_iterations = 1_000_000
+    settings.max_samples = 1_000_000
+    sampler = vamp.fetch.halton()
+    results: dict[tuple[str, str], dict] = {}
+    t_start = time.perf_counter() if t_start is None else t_start
+    problems = report.get("mbm", [])
+    for n, p in enumerate(problems):
+        order = p.get("joint_names") or names
+        if p["group"] != "arm_with_torso" or sorted(order) != sorted(names):
+            continue
+        index = [order.index(j) for j in names]
+        start = [float(p["start"][i]) for i in index]
+        goal = [float(p["goal"][i]) for i in index]
+        env = vamp_environment(vamp, p["scene_file"], p["set"])
+        ends_valid = bool(vamp.fetch.validate(start, env) and vamp.fetch.validate(goal, env))
+        solved, plan_s, valid_path, iterations, nodes = False, None, None, 0, None
+        contact = None
+        if ends_valid:
+            sampler.reset()
+            r = vamp.fetch.rrtc(start, goal, env, settings, sampler)
+            iterations = int(r.iterations)
+            nodes = [int(k) for k in r.size]
+            if r.solved and r.nanoseconds * 1e-9 <= args.vamp_time_limit:
+                solved, plan_s = True, r.nanoseconds * 1e-9
+                group = robot.group(p["group"], tip=p["tip"], held=p["held"])
+                checker = native.CollisionChecker(robot, group, p["scene_file"], srdf)
+                back = [names.index(j) for j in order]
+                pts = np.asarray(r.path.numpy(), dtype=float)[:, back]
+                valid_path = bool(checker.check_path(pts, args.resolution))
+                if not valid_path:
+                    contact = first_contact_on_path(checker, pts, args.resolution)
+        results[(p["set"], p["id"])] = {
+            "solved": solved,
+            "plan_s": plan_s,
+            "valid": valid_path,
+            "ends_valid": ends_valid,
+            "iterations": iterations,
+            "tree_nodes": nodes,
+            "first_contact": contact,
+        }
+        progress("VAMP", n + 1, len(problems), t_start)
+    return results
+
+
+def first_contact_on_path(checker, pts, resolution: float) -> list[str] | None:
+    """The first pair in contact along a path (each segment in equal joint steps of at most
+    ``resolution``), to say why a path failed the exact re-check."""
+    import numpy as np
+
+    for a, b in itertools.pairwise(pts):
+        steps = max(1, math.ceil(float(np.max(np.abs(b - a))) / resolution))
+        for k in range(steps + 1):
+            pair = checker.first_contact(a + (b - a) * (k / steps))
+            if pair is not None:
+                return list(pair)
+    return None
+
+
+def vamp_table(report: dict, vamp_results: dict) -> str:
+    """Ours against VAMP on the MBM problems VAMP planned."""
+    head = (
+        "| set | problems | ours solved | ours median | ours p95 | VAMP ends valid | VAMP solved "
+        "| VAMP median | VAMP p95 | VAMP paths exact-valid | ours/VAMP median "
+        "| ours/VAMP median, both solved |"
+    )
+    rows = [head, "|" + "---|" * 12]
+    problems = [p for p in report.get("mbm", []) if (p["set"], p["id"]) in vamp_results]
+    sets = list(dict.fromkeys(p["set"] for p in problems))
+    groups = [(s, [s]) for s in sets] + ([("all MBM", sets)] if len(sets) > 1 else [])
+    for name, members in groups:
+        ps = [p for p in problems if p["set"] in members]
+        rs = [vamp_results[(p["set"], p["id"])] for p in ps]
+        ours = [p["plan_s"] for p in ps if p["plan_s"] is not None]
+        vt = [r["plan_s"] for r in rs if r["solved"]]
+        both = [
+            (p["plan_s"], r["plan_s"])
+            for p, r in zip(ps, rs)
+            if p["plan_s"] is not None and r["solved"]
+        ]
+        ratio = (pct(ours, 0.5) / pct(vt, 0.5)) if ours and vt else None
+        ratio_both = statistics.median(u / v for u, v in both) if both else None
+        cells = [name, str(len(ps)), str(len(ours)), fmt(pct(ours, 0.5)), fmt(pct(ours, 0.95))]
+        cells += [str(sum(1 for r in rs if r["ends_valid"])), str(len(vt))]
+        cells += [fmt(pct(vt, 0.5)), fmt(pct(vt, 0.95))]
+        cells.append(f"{sum(1 for r in rs if r['valid'])}/{len(vt)}")
+        cells += [
+            f"{ratio:.2f}x" if ratio else "-",
+            f"{ratio_both:.2f}x" if ratio_both else "-",
+        ]
+        rows.append("| " + " | ".join(cells) + " |")
+    return "\n".join(rows)
 
 
 def fmt(s: float | None) -> str:
@@ -323,6 +510,17 @@ def main() -> None:
     )
     ap.add_argument("--no-ompl", action="store_true", help="skip the OMPL column")
     ap.add_argument(
+        "--no-vamp",
+        action="store_true",
+        help="skip VAMP (run on the MBM problems when `import vamp` works: pip install vamp-planner)",
+    )
+    ap.add_argument(
+        "--vamp-time-limit",
+        type=float,
+        default=1.0,
+        help="VAMP plans longer than this (s) count as unsolved (VAMP itself stops at 1e6 iterations)",
+    )
+    ap.add_argument(
         "--no-interleave",
         action="store_true",
         help="ours on every problem first, then OMPL (default: the two take turns set by set)",
@@ -337,7 +535,7 @@ def main() -> None:
         snapshot = pathlib.Path(tmp.name) / "fetch.urdf"
         shutil.copyfile(args.urdf, snapshot)
         args.urdf = snapshot
-    native = None
+    native, have_ompl, vamp = None, False, None
     if not args.no_ompl:
         try:
             import ompl as _ompl  # noqa: F401
@@ -346,8 +544,23 @@ def main() -> None:
                 "OMPL is not installed (pip install ompl): the OMPL column is skipped", flush=True
             )
         else:
-            # Built before any plan, so that the build does not run beside either planner.
-            native = load_native()
+            have_ompl = True
+    if not args.no_vamp:
+        try:
+            import vamp as vamp_module
+        except ImportError:
+            print(
+                "VAMP is not installed (pip install vamp-planner): the VAMP table is skipped",
+                flush=True,
+            )
+        else:
+            if "fetch" in getattr(vamp_module, "robots", []):
+                vamp = vamp_module
+            else:
+                print("this VAMP build has no Fetch: the VAMP table is skipped", flush=True)
+    if have_ompl or vamp is not None:
+        # Built before any plan, so that the build does not run beside any planner.
+        native = load_native()
 
     def ompl_on(part: dict, t_start: float | None = None) -> dict:
         n = len(part.get("mbm", [])) + len(part.get("tabletop", []))
@@ -357,12 +570,25 @@ def main() -> None:
         )
         return run_ompl(native, part, args, t_start)
 
-    ompl = None if native is None else {}
+    def vamp_on(part: dict, t_start: float | None = None) -> dict:
+        n = len(part.get("mbm", []))
+        if n:
+            print(
+                f"\nVAMP RRT-Connect on the same {n} MBM problems "
+                f"(limit {args.vamp_time_limit} s each)",
+                flush=True,
+            )
+        return run_vamp(vamp, native, part, args, t_start)
+
+    ompl = {} if have_ompl else None
+    vamp_results = {} if vamp is not None else None
     sets = mbm_sets(args)
     if args.no_interleave or native is None:
         report = run_ours(args, pathlib.Path(tmp.name) / "ours.json")
-        if native is not None:
+        if have_ompl:
             ompl = ompl_on(report)
+        if vamp is not None:
+            vamp_results = vamp_on(report)
     else:
         # Turns: ours on a set, OMPL on it; the table-top problems last.
         turns = [(s, 0) for s in sets] + ([("", args.tabletop)] if args.tabletop else [])
@@ -378,17 +604,26 @@ def main() -> None:
                 rates=k == 0 and not args.no_rates,
             )
             parts.append(part)
-            ompl.update(ompl_on(part, t_start))
+            if have_ompl:
+                ompl.update(ompl_on(part, t_start))
+            if vamp is not None:
+                vamp_results.update(vamp_on(part, t_start))
         report = merge(parts)
 
     print("\n## Planning, side by side (one thread; times are wall-clock per plan)\n")
     print(table(report, ompl))
+    if vamp_results:
+        print("\n## Ours against VAMP on the MBM problems (VAMP's own sphere model and settings)\n")
+        print(vamp_table(report, vamp_results))
     if args.out:
         out = {
             "ours": report,
             "ompl": None
             if ompl is None
             else [{"set": k[0], "id": k[1], **v} for k, v in ompl.items()],
+            "vamp": None
+            if vamp_results is None
+            else [{"set": k[0], "id": k[1], **v} for k, v in vamp_results.items()],
         }
         args.out.write_text(json.dumps(out))
         print(f"\nwrote {args.out}")
