@@ -343,7 +343,7 @@ def run_vamp(
         env = vamp_environment(vamp, p["scene_file"], p["set"])
         ends_valid = bool(vamp.fetch.validate(start, env) and vamp.fetch.validate(goal, env))
         solved, plan_s, valid_path, iterations, nodes = False, None, None, 0, None
-        contact = None
+        contact, valid_coarse, waypoints_valid = None, None, None
         if ends_valid:
             sampler.reset()
             r = vamp.fetch.rrtc(start, goal, env, settings, sampler)
@@ -358,6 +358,10 @@ def run_vamp(
                 valid_path = bool(checker.check_path(pts, args.resolution))
                 if not valid_path:
                     contact = first_contact_on_path(checker, pts, args.resolution)
+                    # Why: at VAMP's own step (1/32 rad as the largest joint step, at least
+                    # as dense as its check), or even at its waypoints?
+                    valid_coarse = bool(checker.check_path(pts, 1.0 / vamp.fetch.resolution()))
+                    waypoints_valid = all(bool(checker.is_valid(q)) for q in pts)
         results[(p["set"], p["id"])] = {
             "solved": solved,
             "plan_s": plan_s,
@@ -366,6 +370,9 @@ def run_vamp(
             "iterations": iterations,
             "tree_nodes": nodes,
             "first_contact": contact,
+            # Only for paths that failed the re-check at --resolution:
+            "valid_at_vamp_step": valid_coarse,
+            "waypoints_valid": waypoints_valid,
         }
         progress("VAMP", n + 1, len(problems), t_start)
     return results
@@ -615,6 +622,15 @@ def main() -> None:
     if vamp_results:
         print("\n## Ours against VAMP on the MBM problems (VAMP's own sphere model and settings)\n")
         print(vamp_table(report, vamp_results))
+        failed = [r for r in vamp_results.values() if r["solved"] and not r["valid"]]
+        if failed:
+            coarse = sum(1 for r in failed if r["valid_at_vamp_step"])
+            corners = sum(1 for r in failed if not r["waypoints_valid"])
+            print(
+                f"\nVAMP paths failing the exact re-check at {args.resolution} rad: {len(failed)}; "
+                f"of them {coarse} pass it at VAMP's own step (1/{vamp.fetch.resolution():g} rad), "
+                f"and {corners} have a waypoint in contact"
+            )
     if args.out:
         out = {
             "ours": report,
