@@ -279,6 +279,10 @@ def _pose(p: dict | None):
     return t
 
 
+# How far outside a joint limit (rad or m) a VAMP waypoint may lie and count as on it (f32 rounding).
+F32_LIMIT_SLACK = 1e-6
+
+
 def vamp_environment(vamp, scene_file: str, set_name: str):
     """A VAMP environment of a MoveIt PlanningScene YAML file, with the choices of VAMP's own MBM
     evaluation (its published numbers): boxes as cuboids, spheres as spheres, cylinders as capsules
@@ -355,6 +359,11 @@ def run_vamp(
                 checker = native.CollisionChecker(robot, group, p["scene_file"], srdf)
                 back = [names.index(j) for j in order]
                 pts = np.asarray(r.path.numpy(), dtype=float)[:, back]
+                # VAMP plans in f32: a waypoint on a joint limit can lie outside our (f64)
+                # limit by rounding (up to 2.5e-9 rad seen); such waypoints are put back on it.
+                lower, upper = np.asarray(group.lower), np.asarray(group.upper)
+                if np.all(np.maximum(lower - pts, pts - upper) <= F32_LIMIT_SLACK):
+                    pts = np.clip(pts, lower, upper)
                 valid_path = bool(checker.check_path(pts, args.resolution))
                 if not valid_path:
                     contact = first_contact_on_path(checker, pts, args.resolution)
