@@ -19,9 +19,11 @@
 //! model that is not conservative, or sampling that differs). Planning time is the
 //! wall-clock time of `Planner::plan_lazy_staged` (start and goal checks, direct edge,
 //! RRT with the trees' motions checked every `--coarse-resolution` rad, each far end first
-//! (`Confirmed::with_far_end_first`), by the spheres alone (`Confirmed::spheres_only`) for the
-//! first `--first-stage-iterations` iterations and confirmed after them, the path's edges
-//! checked at the planning resolution and any edge that fails re-planned at it),
+//! (`Confirmed::with_far_end_first`), by the spheres of the approximate model alone
+//! (`World::approximate_spheres`, not conservative; with `--conservative-first-stage`, the
+//! planning model's spheres alone, `Confirmed::spheres_only`) for the first
+//! `--first-stage-iterations` iterations and confirmed after them, the path's edges and
+//! waypoints checked at the planning resolution and any that fail re-planned),
 //! shortcutting (at the planning resolution) reported apart.
 //!
 //! Options:
@@ -42,6 +44,8 @@
 //! - `--first-stage-iterations N` (default: `PlannerOptions`' default, 5000): how many
 //!   iterations the spheres alone grow the trees before the confirmed validator takes over
 //!   (with `--validator auto|confirmed`); 0 checks with the confirmed validator throughout.
+//!   `--conservative-first-stage`: the planning model's spheres in that stage instead of the
+//!   approximate model's (`World::approximate_checker`, built before the plans are timed).
 //! - `--range R`, `--opening-scale S`, `--opening-iterations N` (defaults: `PlannerOptions`'
 //!   defaults, 0.75, 5/3 and 150): the extension step, and the step of the first N
 //!   iterations as a multiple of it (0: none).
@@ -125,6 +129,7 @@ struct Args {
     balance_trees: bool,
     dynamic_domain: Option<DynamicDomain>,
     far_end_first: bool,
+    conservative_first_stage: bool,
     opening_scale: Option<f64>,
     opening_iterations: Option<usize>,
     conservatism: usize,
@@ -175,6 +180,7 @@ fn parse_args() -> Result<Args, BoxError> {
         balance_trees: PlannerOptions::default().balance_trees,
         dynamic_domain: PlannerOptions::default().dynamic_domain,
         far_end_first: true,
+        conservative_first_stage: false,
         opening_scale: None,
         opening_iterations: None,
         conservatism: 0,
@@ -221,6 +227,7 @@ fn parse_args() -> Result<Args, BoxError> {
                 dd.min_radius = dd.min_radius.min(radius);
             }
             "--no-far-end-first" => a.far_end_first = false,
+            "--conservative-first-stage" => a.conservative_first_stage = true,
             "--no-clear-tables" => a.clear_tables = false,
             "--first-stage-iterations" => a.first_stage_iterations = value()?.parse()?,
             "--conservatism" => a.conservatism = value()?.parse()?,
@@ -257,7 +264,7 @@ fn parse_args() -> Result<Args, BoxError> {
                     "mbm_bench [--mbm-dir DIR] [--sets a,b] [--limit N] [--urdf FILE] [--package-dir DIR] \
                      [--srdf FILE] [--time-limit-ms MS] [--seed S] [--repeat N] [--planning-resolution RAD] \
                      [--resolution RAD] [--validator auto|confirmed|fast|exact] [--fast-resolution RAD] \
-                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--opening-scale S] [--opening-iterations N] [--no-balance] [--no-dynamic-domain] [--dd-radius R] [--no-far-end-first] [--no-clear-tables] [--first-stage-iterations N] \
+                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--opening-scale S] [--opening-iterations N] [--no-balance] [--no-dynamic-domain] [--dd-radius R] [--no-far-end-first] [--conservative-first-stage] [--no-clear-tables] [--first-stage-iterations N] \
                      [--tabletop N] [--no-rates] [--conservatism N] [--json FILE]\n\
                      --repeat: plan each MBM problem N times and report the least time (default 1); \
                      --planning-resolution: motion-check joint step of the confirmed/exact validator \
@@ -274,7 +281,9 @@ fn parse_args() -> Result<Args, BoxError> {
                      motions do not test their far end before the other points; --no-clear-tables: the fast \
                      checker without its clearance tables; --first-stage-iterations: \
                      how many iterations the spheres alone grow the trees before the confirmed \
-                     validator takes over (default: PlannerOptions' default; 0: confirmed throughout)"
+                     validator takes over (default: PlannerOptions' default; 0: confirmed throughout); \
+                     --conservative-first-stage: the planning model's spheres in that stage instead of \
+                     the approximate model's"
                 );
                 std::process::exit(0);
             }
@@ -607,6 +616,17 @@ fn plan_one(
     let chain: KinematicChain =
         arcade_core::group::load_group(robot, &p.group, Some(&p.tip), &held)?;
     let world = make_world(robot, &chain, &p.scene, acm, &args.checkers())?;
+    // The approximate checker of the lazy plans' first stage is built with
+    // the world, before the validator's timing: built just before a plan, it
+    // left the planning checker's data out of the caches (the table-top
+    // plans, direct edges that never reach the first stage, took 38-42 us
+    // at the median instead of 21-23).
+    if args.coarse_resolution.is_some()
+        && !args.conservative_first_stage
+        && ["auto", "confirmed"].contains(&args.validator.as_str())
+    {
+        world.approximate_checker()?;
+    }
     let t_choice = Instant::now();
     let confirmed = match args.validator.as_str() {
         "auto" => world.planning_validator(),
@@ -652,19 +672,26 @@ fn plan_one(
         ),
         _ => None,
     };
+    // The first stage's spheres: the approximate model's (built here, before
+    // the timed plans) unless `--conservative-first-stage`.
+    let first = match &trees {
+        Some(trees) if !args.conservative_first_stage => Some(world.approximate_spheres(trees)?),
+        Some(trees) => Some(trees.spheres_only()),
+        None => None,
+    };
     let mut plan_once = || {
         planner.set_seed(seed);
         let t0 = Instant::now();
-        let result = match &trees {
+        let result = match (&trees, &first) {
             // The spheres alone grow the trees first (none with
             // `--first-stage-iterations 0`).
-            Some(trees) => {
-                planner.plan_lazy_staged(&p.start, &p.goal, &trees.spheres_only(), trees, validator)
+            (Some(trees), Some(first)) => {
+                planner.plan_lazy_staged(&p.start, &p.goal, first, trees, validator)
             }
-            None if ["auto", "confirmed"].contains(&args.validator.as_str()) => {
+            _ if ["auto", "confirmed"].contains(&args.validator.as_str()) => {
                 planner.plan_staged(&p.start, &p.goal, &confirmed.spheres_only(), validator)
             }
-            None => planner.plan(&p.start, &p.goal, validator),
+            _ => planner.plan(&p.start, &p.goal, validator),
         };
         (result, t0.elapsed().as_secs_f64())
     };
@@ -1037,8 +1064,15 @@ fn run() -> Result<(), BoxError> {
             args.planning_resolution
         },
         match args.coarse_resolution {
-            Some(c) if ["auto", "confirmed"].contains(&args.validator.as_str()) =>
-                format!("lazy plans: trees every {c} rad, path edges at the planning resolution"),
+            Some(c) if ["auto", "confirmed"].contains(&args.validator.as_str()) => format!(
+                "lazy plans: trees every {c} rad, their first stage on the {} model's spheres, \
+                     path edges at the planning resolution",
+                if args.conservative_first_stage {
+                    "planning"
+                } else {
+                    "approximate"
+                }
+            ),
             _ => "no lazy plans".to_owned(),
         },
         recheck
@@ -1060,6 +1094,7 @@ fn run() -> Result<(), BoxError> {
             "balance_trees": args.balance_trees,
             "dynamic_domain": args.dynamic_domain.map(|d| json!({"radius": d.radius, "alpha": d.alpha, "min_radius": d.min_radius})),
             "far_end_first": args.far_end_first,
+            "conservative_first_stage": args.conservative_first_stage,
             "validator": args.validator,
             "seed": args.seed,
         }),

@@ -35,10 +35,31 @@ pub struct World {
     /// Whether [`World::planning_validator`] asks the spheres first (chosen
     /// on first use, see there).
     spheres_first: OnceLock<bool>,
+    /// The checker of the approximate model, built on first use
+    /// ([`World::approximate_checker`]; the error as text).
+    approximate: OnceLock<std::result::Result<FastChecker, String>>,
+    /// What that checker is built from.
+    inputs: Inputs,
     /// Both ways timed on sampled motions of the planning validators (see
     /// [`World::planning_validator`]): the default ones and those with
     /// [`Confirmed::with_far_end_first`].
     timing: [MotionTiming; 2],
+}
+
+/// The cover the approximate model of [`World::approximate_checker`] is
+/// made from: its overshoot bound for primitives and meshes alike (m; the
+/// conservative model's are 2 cm and 1 cm, [`SphereOptions::default`]).
+pub const APPROXIMATE_COVER_M: f64 = 0.02;
+
+/// How much each sphere of that cover is shrunk ([`SphereModel::shrunk`], m).
+pub const APPROXIMATE_SHRINK_M: f64 = 0.01;
+
+/// What [`World::approximate_checker`] is built from.
+struct Inputs {
+    robot: Robot,
+    chain: KinematicChain,
+    allowed: Vec<(String, String)>,
+    fast_options: FastOptions,
 }
 
 impl World {
@@ -95,7 +116,82 @@ impl World {
             fast,
             planning_scene,
             spheres_first: OnceLock::new(),
+            approximate: OnceLock::new(),
+            inputs: Inputs {
+                robot: robot.clone(),
+                chain: chain.clone(),
+                allowed,
+                fast_options: *fast_options,
+            },
             timing: Default::default(),
+        })
+    }
+
+    /// The fast checker of a cheaper, **non-covering** sphere model: the
+    /// cover at [`APPROXIMATE_COVER_M`] of overshoot, every sphere shrunk by
+    /// [`APPROXIMATE_SHRINK_M`] ([`SphereModel::shrunk`]), so that its
+    /// boundary lies within about a centimetre of the geometry on either
+    /// side, in the same scene with the same allowed pairs and options as
+    /// [`World::fast`] (its distance fields of the rigid groups are
+    /// the same: they are built from the exact geometry). It may pass a
+    /// configuration in contact, so it is for the first stage of lazy plans
+    /// alone ([`World::approximate_spheres`]). Built on the first call and
+    /// kept: with Fetch's official meshes about 75 ms per world on the
+    /// project's 2-core AMD machine (2.6 s in the first world of a process,
+    /// which covers the meshes again at the coarser bound and caches them),
+    /// against about 135 ms for the whole world. Errors: the model or the
+    /// checker cannot be built (every call after gives the same error).
+    pub fn approximate_checker(&self) -> Result<&FastChecker> {
+        self.approximate
+            .get_or_init(|| {
+                let i = &self.inputs;
+                let t0 = Instant::now();
+                let cover = SphereOptions {
+                    max_overshoot_m: APPROXIMATE_COVER_M,
+                    mesh_overshoot_m: APPROXIMATE_COVER_M,
+                    ..SphereOptions::default()
+                };
+                let model = SphereModel::from_robot(&i.robot, &cover)
+                    .and_then(|m| m.shrunk(APPROXIMATE_SHRINK_M))
+                    .map_err(|e| e.to_string())?;
+                let fast = FastChecker::new(
+                    &i.robot,
+                    &i.chain,
+                    &model,
+                    &self.planning_scene,
+                    &i.allowed,
+                    &i.fast_options,
+                )
+                .map_err(|e| e.to_string())?;
+                tracing::debug!(
+                    spheres = model.sphere_count(),
+                    ms = t0.elapsed().as_secs_f64() * 1e3,
+                    "approximate checker built"
+                );
+                Ok(fast)
+            })
+            .as_ref()
+            .map_err(|e| {
+                CollisionError::Invalid(format!("the approximate sphere model: {e}")).into()
+            })
+    }
+
+    /// The spheres of [`World::approximate_checker`] alone, at the motion
+    /// resolution and in the order (far end first or not) of `like`, a
+    /// validator of this world: the first stage of
+    /// [`Planner::plan_lazy_staged_into`](crate::planner::Planner::plan_lazy_staged_into),
+    /// which checks the path it finds with the conservative model and the
+    /// exact checker and re-plans what they reject. Unlike
+    /// [`Confirmed::spheres_only`] this validator may pass what `like`
+    /// rejects, so it must not be the first stage of a plan that is not
+    /// lazy ([`Planner::plan_staged`](crate::planner::Planner::plan_staged)).
+    /// Errors as [`World::approximate_checker`].
+    pub fn approximate_spheres(&self, like: &Confirmed<'_>) -> Result<SpheresOnly<'_>> {
+        Ok(SpheresOnly {
+            fast: self.approximate_checker()?,
+            exact: &self.exact,
+            resolution_rad: like.resolution_rad,
+            far_end_first: like.far_end_first,
         })
     }
 
@@ -545,10 +641,11 @@ impl<'a> Confirmed<'a> {
 }
 
 /// The fast checker alone, with the joint limits and fixed-link contacts
-/// of a [`Confirmed`] validator ([`Confirmed::spheres_only`]): it passes
+/// of a [`Confirmed`] validator. From [`Confirmed::spheres_only`] it passes
 /// only what the spheres pass, a subset of what `Confirmed` passes (the
 /// sphere model is conservative), without asking the exact checker about
-/// what they flag.
+/// what they flag; from [`World::approximate_spheres`] it tests the
+/// approximate model instead, and may pass what `Confirmed` rejects.
 #[derive(Clone, Copy)]
 pub struct SpheresOnly<'a> {
     fast: &'a FastChecker,

@@ -348,6 +348,67 @@ fn sphere_model_covers_fetch_and_reports_overshoot() {
     );
 }
 
+/// The approximate model (a coarser cover, every sphere shrunk): inside the
+/// cover it came from, and within the shrink of every point of the
+/// geometry (sampled on the surfaces, where it is farthest in), with far
+/// fewer spheres than the planning model.
+#[test]
+fn a_shrunk_cover_lies_inside_the_cover_and_near_every_point_of_the_geometry() {
+    let robot = fetch().expect("fetch");
+    let planning = SphereModel::from_robot(&robot, &SphereOptions::default()).expect("model");
+    let coarse = SphereOptions {
+        max_overshoot_m: 0.02,
+        mesh_overshoot_m: 0.02,
+        ..SphereOptions::default()
+    };
+    let cover = SphereModel::from_robot(&robot, &coarse).expect("cover");
+    let shrink = 0.01;
+    let shrunk = cover.shrunk(shrink).expect("shrunk");
+    println!(
+        "spheres: planning model {}, 2 cm cover {}, shrunk {}",
+        planning.sphere_count(),
+        cover.sphere_count(),
+        shrunk.sphere_count()
+    );
+    // The embedded Fetch is primitives, whose planning cover already has 2 cm of
+    // overshoot: the same spheres, shrunk (a mesh robot's are fewer, `mesh_world.rs`).
+    assert_eq!(shrunk.sphere_count(), cover.sphere_count());
+    assert!(cover.sphere_count() <= planning.sphere_count());
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let mut nearest_gap = 0.0f64;
+    for ((link, c), s) in robot.links.iter().zip(&cover.links).zip(&shrunk.links) {
+        for (a, b) in c.spheres.iter().zip(&s.spheres) {
+            assert_eq!(a.center, b.center);
+            assert!(b.radius > 0.0 && b.radius <= a.radius, "{}", link.name);
+            assert!(b.radius <= (a.radius - shrink).max(1e-3) + 1e-12);
+        }
+        if let (Some(cb), Some(sb)) = (&c.bound, &s.bound) {
+            assert!(sb.radius <= cb.radius + 1e-9, "{}", link.name);
+        }
+        for shape in &link.collision {
+            for _ in 0..400 {
+                let p = shape
+                    .origin
+                    .transform_point(&surface_point(&shape.geometry, &mut rng));
+                let gap = s
+                    .spheres
+                    .iter()
+                    .map(|x| {
+                        let d = (Vector3::from(x.center) - p).norm();
+                        (d - x.radius).max(0.0)
+                    })
+                    .fold(f64::INFINITY, f64::min);
+                assert!(gap <= shrink + 1e-9, "{}: {p:?} is {gap} m away", link.name);
+                nearest_gap = nearest_gap.max(gap);
+            }
+        }
+    }
+    println!("largest distance of a surface point from the shrunk model: {nearest_gap:.4} m");
+    // The shrink misses some contact: not conservative.
+    assert!(nearest_gap > 0.0);
+    assert!(cover.shrunk(-0.01).is_err() && cover.shrunk(f64::NAN).is_err());
+}
+
 /// Whenever the exact check finds a collision, the fast checker does too;
 /// prints the false-positive rate.
 #[test]

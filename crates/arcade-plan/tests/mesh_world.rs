@@ -14,8 +14,8 @@ use arcade_core::scene::{Scene, SceneObject, SceneShape, TriangleMesh};
 use arcade_core::{GroupSpec, KinematicChain, Robot};
 use arcade_plan::StateValidator;
 use arcade_plan::collision::AllowedCollisionMatrix;
-use arcade_plan::collision::spheres::{SphereOptions, cover_mesh, cover_mesh_file};
-use arcade_plan::world::World;
+use arcade_plan::collision::spheres::{SphereModel, SphereOptions, cover_mesh, cover_mesh_file};
+use arcade_plan::world::{APPROXIMATE_COVER_M, APPROXIMATE_SHRINK_M, World};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -26,6 +26,20 @@ fn two_cubes() -> TriangleMesh {
     mesh.vertices.extend(other.vertices);
     mesh.triangles.extend(other.triangles);
     mesh
+}
+
+/// A random point on the surface of one of `two_cubes`, moved by `dx` along x.
+fn cube_surface_point(rng: &mut ChaCha8Rng, dx: f64) -> [f64; 3] {
+    let cx = if rng.random_bool(0.5) { -0.3 } else { 0.3 };
+    let mut p = [
+        rng.random_range(-0.1..=0.1),
+        rng.random_range(-0.1..=0.1),
+        rng.random_range(-0.1..=0.1),
+    ];
+    let face = rng.random_range(0..3);
+    p[face] = if rng.random_bool(0.5) { -0.1 } else { 0.1 };
+    p[0] += cx + dx;
+    p
 }
 
 fn probe(name: &str, at: [f64; 3], half: f64) -> SceneObject {
@@ -89,20 +103,34 @@ fn a_non_convex_mesh_is_covered_as_the_solid_it_encloses() {
     // Every point of both cubes' surfaces lies in a kept sphere.
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     for _ in 0..20_000 {
-        let cx = if rng.random_bool(0.5) { -0.3 } else { 0.3 };
-        let mut p = [
-            rng.random_range(-0.1..=0.1),
-            rng.random_range(-0.1..=0.1),
-            rng.random_range(-0.1..=0.1),
-        ];
-        let face = rng.random_range(0..3);
-        p[face] = if rng.random_bool(0.5) { -0.1 } else { 0.1 };
-        p[0] += cx;
+        let p = cube_surface_point(&mut rng, 0.0);
         assert!(surface.spheres.iter().any(|s| s.contains(p)), "{p:?}");
     }
     // No kept sphere reaches the middle of the gap between the cubes.
     assert!(!surface.spheres.iter().any(|s| s.contains([0.0, 0.0, 0.0])));
     assert!(hull.spheres.iter().any(|s| s.contains([0.0, 0.0, 0.0])));
+}
+
+/// A world of six random box probes around the one-joint robot (scene `s`).
+fn probe_world(robot: &Robot, chain: &KinematicChain, rng: &mut ChaCha8Rng, s: usize) -> World {
+    let objects = (0..6)
+        .map(|i| {
+            let (r, a) = (rng.random_range(0.4..1.6), rng.random_range(-3.2..3.2));
+            let at = [
+                r * f64::cos(a),
+                r * f64::sin(a),
+                rng.random_range(-0.15..0.15),
+            ];
+            probe(&format!("p{s}_{i}"), at, rng.random_range(0.01..0.05))
+        })
+        .collect();
+    World::new(
+        robot,
+        chain,
+        &scene(objects),
+        Some(AllowedCollisionMatrix::new()),
+    )
+    .unwrap()
 }
 
 #[test]
@@ -130,24 +158,7 @@ fn a_world_of_a_mesh_robot_plans_with_a_conservative_fast_checker() {
     let mut rng = ChaCha8Rng::seed_from_u64(9);
     let mut contacts = 0;
     for s in 0..20 {
-        let objects = (0..6)
-            .map(|i| {
-                let (r, a) = (rng.random_range(0.4..1.6), rng.random_range(-3.2..3.2));
-                let at = [
-                    r * f64::cos(a),
-                    r * f64::sin(a),
-                    rng.random_range(-0.15..0.15),
-                ];
-                probe(&format!("p{s}_{i}"), at, rng.random_range(0.01..0.05))
-            })
-            .collect();
-        let world = World::new(
-            &robot,
-            &chain,
-            &scene(objects),
-            Some(AllowedCollisionMatrix::new()),
-        )
-        .unwrap();
+        let world = probe_world(&robot, &chain, &mut rng, s);
         let confirmed = world.validator(true);
         for _ in 0..200 {
             let q = [rng.random_range(-3.0..3.0)];
@@ -160,6 +171,86 @@ fn a_world_of_a_mesh_robot_plans_with_a_conservative_fast_checker() {
         }
     }
     assert!(contacts > 100, "{contacts} contacts");
+}
+
+/// The world's approximate checker (`World::approximate_checker`): a coarser mesh cover with
+/// its spheres shrunk has far fewer spheres, and is not conservative: it misses some contacts
+/// the exact checker finds (the approximate spheres are for the first stage of lazy plans).
+#[test]
+fn the_approximate_checker_of_a_mesh_robot_is_smaller_and_not_conservative() {
+    let dir = tempfile::tempdir().unwrap();
+    let robot = robot(dir.path());
+    let chain = chain(&robot);
+    let mut rng = ChaCha8Rng::seed_from_u64(4);
+    let (mut contacts, mut missed, mut flagged) = (0, 0, 0);
+    for s in 0..10 {
+        let world = probe_world(&robot, &chain, &mut rng, s);
+        let approximate = world.approximate_checker().unwrap();
+        assert!(
+            approximate.moving_sphere_count() * 2 < world.fast.moving_sphere_count(),
+            "{} against {}",
+            approximate.moving_sphere_count(),
+            world.fast.moving_sphere_count()
+        );
+        let first = world
+            .approximate_spheres(&world.planning_validator())
+            .unwrap();
+        for _ in 0..400 {
+            let q = [rng.random_range(-3.0..3.0)];
+            let exact = world.exact.is_valid(&q);
+            contacts += usize::from(!exact);
+            missed += usize::from(!exact && approximate.is_valid(&q));
+            flagged += usize::from(!approximate.is_valid(&q));
+            assert_eq!(first.is_valid(&q), approximate.is_valid(&q));
+        }
+    }
+    assert!(contacts > 100, "{contacts} contacts");
+    assert!(
+        flagged > contacts / 2,
+        "{flagged} flagged, {contacts} contacts"
+    );
+    // Random probes mostly meet the cubes deep. A 2 mm probe at the point of the cubes'
+    // surface farthest from the shrunk spheres (the same model the world builds; at q = 0
+    // the link frame is the base frame) is a contact they miss.
+    let cover = SphereOptions {
+        max_overshoot_m: APPROXIMATE_COVER_M,
+        mesh_overshoot_m: APPROXIMATE_COVER_M,
+        ..SphereOptions::default()
+    };
+    let model = SphereModel::from_robot(&robot, &cover)
+        .unwrap()
+        .shrunk(APPROXIMATE_SHRINK_M)
+        .unwrap();
+    let spheres = &model.links[robot.link_index("arm").unwrap()].spheres;
+    let gap = |p: [f64; 3]| {
+        spheres
+            .iter()
+            .map(|s| {
+                let d = (0..3).map(|k| (p[k] - s.center[k]).powi(2)).sum::<f64>();
+                (d.sqrt() - s.radius).max(0.0)
+            })
+            .fold(f64::INFINITY, f64::min)
+    };
+    let (mut far, mut widest) = ([0.0; 3], 0.0);
+    for _ in 0..20_000 {
+        let p = cube_surface_point(&mut rng, 1.0);
+        if gap(p) > widest {
+            (far, widest) = (p, gap(p));
+        }
+    }
+    assert!(
+        widest > 0.004 && widest <= APPROXIMATE_SHRINK_M + 1e-9,
+        "{widest} m at {far:?}"
+    );
+    let graze = scene(vec![probe("graze", far, 0.001)]);
+    let world = World::new(&robot, &chain, &graze, Some(AllowedCollisionMatrix::new())).unwrap();
+    assert!(!world.exact.is_valid(&[0.0]));
+    assert!(!world.fast.is_valid(&[0.0]));
+    missed += usize::from(world.approximate_checker().unwrap().is_valid(&[0.0]));
+    assert!(
+        missed > 0,
+        "the approximate model missed none of the contacts"
+    );
 }
 
 /// A robot whose fixed `base` carries the two-cube mesh at the origin (cubes at x = -0.3 and

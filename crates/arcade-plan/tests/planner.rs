@@ -1508,6 +1508,42 @@ fn staged_plans_whose_first_validator_rejects_an_end_are_plain_plans() {
 }
 
 #[test]
+fn lazy_staged_plans_repair_a_first_stage_that_misses_obstacles() {
+    // The first stage sees the walls but not the two balls between them
+    // (as the approximate sphere model may miss a contact): its trees hold
+    // nodes in the balls, and paths through them.
+    let walls = thin_walls();
+    let ball = |x: f64, y: f64| Obstacle::Sphere {
+        center: vec![x, y],
+        radius: 0.15,
+    };
+    let world = with_more(&walls, vec![ball(-0.25, 0.05), ball(0.25, -0.05)]);
+    let first = Sampled::quarter(&walls);
+    let coarse = Sampled::quarter(&world);
+    let bounds = cube(2, 1.0);
+    let (start, goal) = ([-0.9, -0.9], [0.9, 0.9]);
+    let in_a_ball = |path: &JointPath| path.waypoints().any(|q| !world.is_valid(q));
+    let mut through = 0;
+    for seed in 0..20 {
+        let mut planner = Planner::new(bounds.clone(), options(seed)).unwrap();
+        let own = planner.plan(&start, &goal, &first).unwrap();
+        through += usize::from(in_a_ball(&own.path));
+        let lazy = planner
+            .plan_lazy_staged(&start, &goal, &first, &coarse, &world)
+            .unwrap();
+        assert_path_valid(&lazy.path, &world, &bounds, &start, &goal);
+        let again = planner
+            .plan_lazy_staged(&start, &goal, &first, &coarse, &world)
+            .unwrap();
+        assert_eq!(lazy.path, again.path, "seed {seed}");
+    }
+    assert!(
+        through >= 5,
+        "{through} of the first stage's own plans have a waypoint in a ball"
+    );
+}
+
+#[test]
 fn lazy_staged_plans_are_valid_for_the_fine_check_and_deterministic() {
     let world = thin_walls();
     let coarse = Sampled::quarter(&world);

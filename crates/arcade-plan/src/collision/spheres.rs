@@ -35,6 +35,13 @@
 //! [`SphereModel::coverage`] reports, per link, the geometry volume, the
 //! sphere-union volume (Monte Carlo) and the overshoot bound.
 //!
+//! [`SphereModel::shrunk`] makes a cheaper model that is **not** a cover:
+//! every sphere of a coarser cover shrunk about its centre, so that the
+//! union lies within the cover and every point of the geometry within the
+//! shrink of the union. The planner's lazy plans grow their trees with it
+//! first (`World::approximate_spheres`) and check the path they find with
+//! the covering model and the exact checker.
+//!
 //! Each link also gets a few **inscribed spheres** ([`LinkSpheres::inner`]):
 //! spheres inside the solid the exact checker tests (a primitive, a mesh's
 //! convex hull), at least [`INNER_MARGIN_M`] from its boundary, so that an
@@ -120,6 +127,9 @@ impl Sphere {
         dist2(self.center, p) <= self.radius * self.radius
     }
 }
+
+/// The least radius a sphere of [`SphereModel::shrunk`] is shrunk to (m).
+pub const MIN_SHRUNK_RADIUS_M: f64 = 1e-3;
 
 /// A mesh loader: the vertices (m, before the URDF `scale`) of a mesh geometry.
 pub type MeshLoader = dyn Fn(&Geometry) -> Result<Vec<[f64; 3]>, String>;
@@ -306,6 +316,46 @@ impl SphereModel {
             links,
             options: *options,
         })
+    }
+
+    /// This model with every sphere shrunk by `shrink_m` about its centre,
+    /// to no less than [`MIN_SHRUNK_RADIUS_M`] (or the sphere's own radius
+    /// where that is smaller): a cheaper model that is **not
+    /// conservative**. Made from a coarser cover (e.g. 2 cm of overshoot
+    /// where the planner's model has 1 cm) it has far fewer spheres, and
+    /// its boundary lies near the geometry's on both sides:
+    ///
+    /// - every shrunk sphere lies inside the sphere it came from, so the
+    ///   union lies inside this model's, and reaches at most this model's
+    ///   overshoot bound out of the geometry (kept as
+    ///   [`LinkSpheres::overshoot_bound_m`]; a sphere shrunk by the full
+    ///   `shrink_m` reaches that much less);
+    /// - every point of the geometry lies within `shrink_m` of the union (it
+    ///   lies in some sphere of this model, whose shrunk sphere has the same
+    ///   centre and a radius at most `shrink_m` smaller).
+    ///
+    /// A checker built from it may pass a configuration whose exact
+    /// geometry touches something within `shrink_m`: it is meant for the
+    /// first stage of lazy plans (`World::approximate_spheres`), whose path
+    /// the conservative model and the exact checker then check. The
+    /// inscribed spheres ([`LinkSpheres::inner`]) stay as they are.
+    /// Errors: a negative or non-finite `shrink_m`.
+    pub fn shrunk(&self, shrink_m: f64) -> Result<Self, SphereError> {
+        if !(shrink_m >= 0.0 && shrink_m.is_finite()) {
+            return Err(SphereError::InvalidOption {
+                name: "shrink_m",
+                value: shrink_m,
+                reason: "must be non-negative and finite",
+            });
+        }
+        let mut model = self.clone();
+        for link in &mut model.links {
+            for s in &mut link.spheres {
+                s.radius = (s.radius - shrink_m).max(s.radius.min(MIN_SHRUNK_RADIUS_M));
+            }
+            link.bound = bounding_sphere(&link.spheres);
+        }
+        Ok(model)
     }
 
     /// Total number of spheres.

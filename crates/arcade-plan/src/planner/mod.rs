@@ -53,6 +53,27 @@
 //!    3141, 2643 and 3281 ms (3.30 ms and 3856 ms without): 5000 had the
 //!    least total. With the spheres alone throughout (no exact checker),
 //!    17 of 120 problems were not solved.
+//!
+//!    The first stage of a *lazy* staged plan need not be conservative,
+//!    since the path it finds is checked with the fine validator anyway: a
+//!    waypoint that validator rejects is dropped with its edges, and the
+//!    run between the nearest waypoints it passes is re-planned
+//!    ([`Planner::plan_lazy_staged_into`]). The planning benchmark
+//!    (`mbm_bench`) grows that stage with
+//!    [`World::approximate_spheres`](crate::world::World::approximate_spheres):
+//!    a cover at 2 cm with every sphere shrunk by 1 cm, its boundary within
+//!    about a centimetre of the geometry on either side (with the official
+//!    Fetch meshes 2643 spheres where the planning model has 6614). In one
+//!    binary, alternating with `--conservative-first-stage` (`--repeat 3`,
+//!    least time per problem, ratio = median over problems; official
+//!    meshes, 2-core AMD EPYC, AVX2): 0.987 on the box and table sets
+//!    (`--limit 50`, three rounds; summed 150.0 -> 140.2 ms, iterations
+//!    30 279 -> 25 756) and 0.894 on the bookshelves (`--limit 40`, two
+//!    rounds; summed 642 -> 593 ms), every path valid. The checker's
+//!    batched rate is about 1.3x the planning model's, not more: the
+//!    distance fields of the rigid torso and base, the same in both, take
+//!    most of a check's time. It is not used by the generator, whose staged
+//!    plans are not lazy.
 //! 2. [`shortcut`] shortens it (random shortcuts, then
 //!    [`remove_redundant_vertices`]); [`smooth`] optionally cuts corners.
 //!    Both only ever insert edges that the validator's motion check accepted.

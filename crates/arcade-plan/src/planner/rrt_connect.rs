@@ -744,7 +744,10 @@ impl Planner {
     /// e.g. [`Confirmed`](crate::world::Confirmed) at 3x the resolution),
     /// and only the edges of the path found are checked with `fine`. An edge
     /// `fine` rejects (it grazes something between the coarse points) is
-    /// re-planned between its two ends in the same way (trees with `coarse`,
+    /// re-planned between its two ends (between the nearest waypoints on
+    /// either side that `fine` passes, where it rejects a waypoint too:
+    /// possible only with a first stage that is not conservative, see
+    /// [`plan_lazy_staged_into`](Self::plan_lazy_staged_into)) in the same way (trees with `coarse`,
     /// their path's edges with `fine`, and an edge `fine` rejects there
     /// re-planned with `fine` alone), and the sub-path spliced in; if that
     /// fails, the whole problem is planned again with `fine` alone, in the
@@ -753,8 +756,8 @@ impl Planner {
     /// `fine`; most motions a planner checks are tree edges that never reach
     /// the path, so most of the fine points are never checked.
     ///
-    /// Seeded and deterministic like `plan_into` (a re-planned edge `k` uses
-    /// the seed `seed + k + 1`). The time limit and iteration cap apply to
+    /// Seeded and deterministic like `plan_into` (a re-planned edge, or run
+    /// of edges, from waypoint `k` uses the seed `seed + k + 1`). The time limit and iteration cap apply to
     /// the whole call; the stats count the coarse plan's iterations plus the
     /// re-plans'. Errors as `plan_into` with `coarse`, which must accept
     /// the same configurations as `fine` (`is_valid`: only its motion step
@@ -794,10 +797,16 @@ impl Planner {
     }
 
     /// [`plan_lazy_into`](Self::plan_lazy_into) with the trees grown first
-    /// by `first` (which must pass only what `coarse` passes), then by
-    /// `coarse`, as [`plan_staged_into`](Self::plan_staged_into) does; the
-    /// path's edges are then checked, and re-planned, with `fine` as in
-    /// `plan_lazy_into`.
+    /// by `first`, then by `coarse`, as
+    /// [`plan_staged_into`](Self::plan_staged_into) does; the path's edges
+    /// are then checked, and re-planned, with `fine` as in `plan_lazy_into`.
+    /// Unlike `plan_staged_into`, `first` may pass what `coarse` and `fine`
+    /// reject (the approximate sphere model of
+    /// [`World::approximate_spheres`](crate::world::World::approximate_spheres),
+    /// which is cheaper than the conservative one): the trees may then hold
+    /// nodes in contact, and the path through them edges and waypoints
+    /// `fine` rejects, which are re-planned between the nearest waypoints
+    /// `fine` passes. Every edge of the result passed `fine` either way.
     pub fn plan_lazy_staged_into<A, C, F>(
         &mut self,
         start: &[f64],
@@ -852,12 +861,7 @@ impl Planner {
         let coarse_plan = self.grow(start, goal, first, coarse, path);
         self.options = saved.clone();
         let mut stats = coarse_plan?;
-        let bad: Vec<usize> = (0..path.len().saturating_sub(1))
-            .filter(|&k| {
-                let (a, b) = (path.waypoint(k), path.waypoint(k + 1));
-                a.zip(b).is_none_or(|(a, b)| !fine.is_motion_valid(a, b))
-            })
-            .collect();
+        let bad = rejected_runs(path, fine);
         if bad.is_empty() {
             stats.elapsed = t0.elapsed();
             return Ok(stats);
@@ -899,7 +903,7 @@ impl Planner {
     fn repair<A, C, F>(
         &mut self,
         path: &mut JointPath,
-        bad: &[usize],
+        bad: &[(usize, usize)],
         first: Option<(&A, usize)>,
         coarse: &C,
         fine: &F,
@@ -916,14 +920,15 @@ impl Planner {
         let mut out = JointPath::with_capacity(dof, path.len());
         let mut sub = JointPath::with_capacity(dof, 0);
         let mut next_bad = bad.iter().copied().peekable();
-        for k in 0..path.len() {
+        let mut k = 0;
+        while k < path.len() {
             let Some(a) = path.waypoint(k) else { break };
-            if next_bad.peek() != Some(&k) {
+            let Some((_, j)) = next_bad.next_if(|&(i, _)| i == k) else {
                 out.push(a);
+                k += 1;
                 continue;
-            }
-            next_bad.next();
-            let Some(b) = path.waypoint(k + 1) else { break };
+            };
+            let Some(b) = path.waypoint(j) else { break };
             self.options.seed = saved.seed.wrapping_add(k as u64 + 1);
             self.options.try_direct = false;
             self.options.time_limit = saved.time_limit.map(|l| l.saturating_sub(t0.elapsed()));
@@ -954,10 +959,43 @@ impl Planner {
             for w in sub.waypoints().take(sub.len().saturating_sub(1)) {
                 out.push(w);
             }
+            k = j;
         }
         *path = out;
         Ok(())
     }
+}
+
+/// The parts of `path` that `fine` rejects, as runs `(i, j)` of waypoint
+/// indices (`i < j`, in order, not overlapping): every edge `fine` rejects
+/// lies in a run, and so does every waypoint it rejects (with both its
+/// edges), while the ends of every run pass `fine`, so a run can be
+/// re-planned between them. A waypoint a rejected edge reaches is tested on
+/// its own; the others passed as an end of the motion check of an edge
+/// (the path's first waypoint is taken as valid: the plan's start). A
+/// first stage that is not conservative
+/// ([`World::approximate_spheres`](crate::world::World::approximate_spheres))
+/// leaves tree nodes in contact on the path.
+fn rejected_runs<F: StateValidator + ?Sized>(path: &JointPath, fine: &F) -> Vec<(usize, usize)> {
+    let n = path.len();
+    let mut runs = Vec::new();
+    let mut k = 0;
+    while k + 1 < n {
+        let (a, b) = (path.waypoint(k), path.waypoint(k + 1));
+        if a.zip(b).is_some_and(|(a, b)| fine.is_motion_valid(a, b)) {
+            k += 1;
+            continue;
+        }
+        // The run goes on through the waypoints `fine` rejects; the last
+        // waypoint is the plan's goal.
+        let mut j = k + 1;
+        while j + 1 < n && path.waypoint(j).is_none_or(|w| !fine.is_valid(w)) {
+            j += 1;
+        }
+        runs.push((k, j));
+        k = j;
+    }
+    runs
 }
 
 /// `e`, from a re-plan after `before` iterations of a lazy plan that began
@@ -1107,6 +1145,7 @@ fn write_path(start: &Tree, start_end: usize, goal: &Tree, goal_end: usize, path
 }
 
 #[cfg(test)]
+#[allow(clippy::expect_used)]
 mod tests {
     use super::*;
 
@@ -1210,5 +1249,62 @@ mod tests {
                 assert_eq!((portable.0, portable.1.to_bits()), (j, e2.to_bits()));
             }
         }
+    }
+
+    /// A 1-D world whose configurations in `(lo, hi)` are in contact; a
+    /// motion is valid when it does not meet that interval.
+    struct Gap {
+        lo: f64,
+        hi: f64,
+    }
+
+    impl StateValidator for Gap {
+        fn dof(&self) -> usize {
+            1
+        }
+        fn is_valid(&self, q: &[f64]) -> bool {
+            !(q[0] > self.lo && q[0] < self.hi)
+        }
+        fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
+            let (x, y) = (a[0].min(b[0]), a[0].max(b[0]));
+            self.is_valid(a) && self.is_valid(b) && !(x < self.hi && y > self.lo)
+        }
+    }
+
+    #[test]
+    fn rejected_runs_go_between_waypoints_that_pass() {
+        let runs = |points: &[f64], gap: &Gap| {
+            let path = JointPath::from_flat(1, points.to_vec()).expect("a 1-D path");
+            rejected_runs(&path, gap)
+        };
+        let gap = Gap { lo: 1.0, hi: 2.0 };
+        // Nothing rejected.
+        assert_eq!(
+            runs(&[0.0, 0.5, 0.9, 3.0, 2.5], &Gap { lo: 5.0, hi: 6.0 }),
+            []
+        );
+        // One edge across the gap, its ends outside it.
+        assert_eq!(runs(&[0.0, 0.5, 2.5, 3.0], &gap), [(1, 2)]);
+        // Waypoints in the gap: the run goes on to the next one outside it.
+        assert_eq!(runs(&[0.0, 0.5, 1.2, 1.8, 2.5, 3.0], &gap), [(1, 4)]);
+        // Two runs, the second ending at the last waypoint.
+        assert_eq!(
+            runs(&[0.0, 1.5, 2.5, 3.0, 2.5, 1.5, 0.5], &gap),
+            [(0, 2), (4, 6)]
+        );
+        // A run ends where the next begins: each is re-planned on its own.
+        assert_eq!(runs(&[0.0, 1.5, 2.5, 1.5, 0.0], &gap), [(0, 2), (2, 4)]);
+        // Every run's ends pass, and every rejected edge and waypoint lies in a run.
+        let points = [0.0, 1.1, 1.9, 0.2, 3.0, 2.1, 1.01, 4.0, 0.0];
+        let found = runs(&points, &gap);
+        for &(i, j) in &found {
+            assert!(i < j && gap.is_valid(&[points[i]]) && gap.is_valid(&[points[j]]));
+        }
+        for k in 0..points.len() - 1 {
+            if !gap.is_motion_valid(&[points[k]], &[points[k + 1]]) {
+                assert!(found.iter().any(|&(i, j)| i <= k && k < j), "edge {k}");
+            }
+        }
+        assert!(found.windows(2).all(|w| w[0].1 <= w[1].0));
     }
 }
