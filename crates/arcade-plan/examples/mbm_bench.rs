@@ -62,7 +62,8 @@
 //!   `--no-clear-tables`: the fast checker without its clearance tables (links near a rigid
 //!   group always look the group's distance field up).
 //! - `--tabletop N` (default 100; 0 skips): table-top problems from the embedded task scenes.
-//! - `--rates` / `--no-rates`: collision checks per second (on by default).
+//! - `--rates` / `--no-rates`: collision checks per second (on by default), the
+//!   approximate model of the lazy plans' first stage on the same configurations too.
 //! - `--conservatism N` (default 0: off): how conservative the fast checker is in the worlds
 //!   of each section: N uniform random configurations per world, each checked by both checkers; the
 //!   share of the exactly free ones the spheres flag, and the (link, other) pairs they flag.
@@ -86,7 +87,7 @@ use arcade_core::scene::Scene;
 use arcade_core::{KinematicChain, LoadOptions, Robot, Transform};
 use arcade_plan::StateValidator;
 use arcade_plan::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD;
-use arcade_plan::collision::fast::{FastOptions, Kernel};
+use arcade_plan::collision::fast::{FastChecker, FastOptions, Kernel};
 use arcade_plan::collision::{AcmOptions, AllowedCollisionMatrix};
 use arcade_plan::planner::{
     Bounds, DynamicDomain, PlanError, Planner, PlannerOptions, ShortcutOptions,
@@ -950,21 +951,29 @@ fn rates(label: &str, world: &World, chain: &KinematicChain, seed: u64) -> Value
             ),
         ));
         let mut out = vec![false; m];
-        entries.push((
-            format!(
-                "fast, batched ({:?} x{})",
-                fast.kernel(),
-                fast.kernel().lanes()
-            ),
-            rate(
-                &mut || {
-                    let _ = fast.check_batch(qs, &mut out);
-                    usize::from(out[0])
-                },
-                m,
-                600,
-            ),
-        ));
+        let mut batched = |name: &str, checker: &FastChecker| {
+            (
+                format!(
+                    "{name}, batched ({:?} x{})",
+                    checker.kernel(),
+                    checker.kernel().lanes()
+                ),
+                rate(
+                    &mut || {
+                        let _ = checker.check_batch(qs, &mut out);
+                        usize::from(out[0])
+                    },
+                    m,
+                    600,
+                ),
+            )
+        };
+        entries.push(batched("fast", fast));
+        // The approximate model of the lazy plans' first stage (not
+        // conservative), on the same configurations.
+        if let Ok(approximate) = world.approximate_checker() {
+            entries.push(batched("approximate model (first stage)", approximate));
+        }
         let k = 256.min(m);
         let exact = &world.exact;
         entries.push((

@@ -70,10 +70,13 @@
 //!    (`--limit 50`, three rounds; summed 150.0 -> 140.2 ms, iterations
 //!    30 279 -> 25 756) and 0.894 on the bookshelves (`--limit 40`, two
 //!    rounds; summed 642 -> 593 ms), every path valid. The checker's
-//!    batched rate is about 1.3x the planning model's, not more: the
-//!    distance fields of the rigid torso and base, the same in both, take
-//!    most of a check's time. It is not used by the generator, whose staged
-//!    plans are not lazy.
+//!    batched rate is 1.2-1.3x the planning model's, not more
+//!    (`mbm_bench --rates`, two runs: over a table 3.07-3.11 / 4.38-4.57 M
+//!    configurations per second mixed / free against 2.38-2.49 /
+//!    3.32-3.50, on a bookshelf 1.91-1.96 / 2.79-2.88 against 1.59-1.67 /
+//!    2.27-2.32): the distance fields of the rigid torso and base, the same
+//!    in both, take most of a check's time. It is not used by the
+//!    generator, whose staged plans are not lazy.
 //! 2. [`shortcut`] shortens it (random shortcuts, then
 //!    [`remove_redundant_vertices`]); [`smooth`] optionally cuts corners.
 //!    Both only ever insert edges that the validator's motion check accepted.
