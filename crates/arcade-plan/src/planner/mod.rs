@@ -63,14 +63,14 @@
 //!    [`World::approximate_spheres`](crate::world::World::approximate_spheres):
 //!    a cover at 2 cm with every sphere shrunk by 1 cm, its boundary within
 //!    about a centimetre of the geometry on either side (with the official
-//!    Fetch meshes 2643 spheres where the planning model has 6614). In one
+//!    Fetch meshes 2689 spheres where the planning model has 6614). In one
 //!    binary, alternating with `--conservative-first-stage` (`--repeat 3`,
 //!    least time per problem, ratio = median over problems; official
 //!    meshes, 2-core AMD EPYC, AVX2): 0.987 on the box and table sets
 //!    (`--limit 50`, three rounds; summed 150.0 -> 140.2 ms, iterations
 //!    30 279 -> 25 756) and 0.894 on the bookshelves (`--limit 40`, two
 //!    rounds; summed 642 -> 593 ms), every path valid. The checker's
-//!    batched rate is 1.2-1.3x the planning model's, not more
+//!    batched rate is 1.17-1.32x the planning model's, not more
 //!    (`mbm_bench --rates`, two runs: over a table 3.07-3.11 / 4.38-4.57 M
 //!    configurations per second mixed / free against 2.38-2.49 /
 //!    3.32-3.50, on a bookshelf 1.91-1.96 / 2.79-2.88 against 1.59-1.67 /
