@@ -617,15 +617,18 @@ fn plan_one(
     let chain: KinematicChain =
         arcade_core::group::load_group(robot, &p.group, Some(&p.tip), &held)?;
     let world = make_world(robot, &chain, &p.scene, acm, &args.checkers())?;
+    // Lazy plans: the trees at a coarser step than the confirmed validator's
+    // (the exact checker's motion resolution).
+    let lazy = ["auto", "confirmed"].contains(&args.validator.as_str())
+        && args
+            .coarse_resolution
+            .is_some_and(|c| c > world.exact.motion_resolution_rad());
     // The approximate checker of the lazy plans' first stage is built with
     // the world, before the validator's timing: built just before a plan, it
     // left the planning checker's data out of the caches (the table-top
     // plans, direct edges that never reach the first stage, took 38-42 us
     // at the median instead of 21-23).
-    if args.coarse_resolution.is_some()
-        && !args.conservative_first_stage
-        && ["auto", "confirmed"].contains(&args.validator.as_str())
-    {
+    if lazy && !args.conservative_first_stage {
         world.approximate_checker()?;
     }
     let t_choice = Instant::now();
@@ -661,10 +664,6 @@ fn plan_one(
             e.insert(Planner::new(bounds, options)?)
         }
     };
-    let lazy = ["auto", "confirmed"].contains(&args.validator.as_str())
-        && args
-            .coarse_resolution
-            .is_some_and(|c| c > confirmed.resolution_rad());
     let trees = match args.coarse_resolution {
         Some(c) if lazy => Some(
             confirmed
@@ -673,8 +672,8 @@ fn plan_one(
         ),
         _ => None,
     };
-    // The first stage's spheres: the approximate model's (built here, before
-    // the timed plans) unless `--conservative-first-stage`.
+    // The first stage's spheres: the approximate model's (built above)
+    // unless `--conservative-first-stage`.
     let first = match &trees {
         Some(trees) if !args.conservative_first_stage => Some(world.approximate_spheres(trees)?),
         Some(trees) => Some(trees.spheres_only()),

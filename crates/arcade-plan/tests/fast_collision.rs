@@ -375,7 +375,7 @@ fn a_shrunk_cover_lies_inside_the_cover_and_near_every_point_of_the_geometry() {
     assert_eq!(shrunk.sphere_count(), cover.sphere_count());
     assert!(cover.sphere_count() <= planning.sphere_count());
     let mut rng = ChaCha8Rng::seed_from_u64(11);
-    let mut nearest_gap = 0.0f64;
+    let mut widest_gap = 0.0f64;
     for ((link, c), s) in robot.links.iter().zip(&cover.links).zip(&shrunk.links) {
         for (a, b) in c.spheres.iter().zip(&s.spheres) {
             assert_eq!(a.center, b.center);
@@ -399,13 +399,13 @@ fn a_shrunk_cover_lies_inside_the_cover_and_near_every_point_of_the_geometry() {
                     })
                     .fold(f64::INFINITY, f64::min);
                 assert!(gap <= shrink + 1e-9, "{}: {p:?} is {gap} m away", link.name);
-                nearest_gap = nearest_gap.max(gap);
+                widest_gap = widest_gap.max(gap);
             }
         }
     }
-    println!("largest distance of a surface point from the shrunk model: {nearest_gap:.4} m");
+    println!("largest distance of a surface point from the shrunk model: {widest_gap:.4} m");
     // The shrink misses some contact: not conservative.
-    assert!(nearest_gap > 0.0);
+    assert!(widest_gap > 0.0);
     assert!(cover.shrunk(-0.01).is_err() && cover.shrunk(f64::NAN).is_err());
 }
 
