@@ -24,7 +24,11 @@
 //! planning model's spheres alone, `Confirmed::spheres_only`) for the first
 //! `--first-stage-iterations` iterations and confirmed after them, the path's edges and
 //! waypoints checked at the planning resolution and any that fail re-planned),
-//! shortcutting (at the planning resolution) reported apart.
+//! shortcutting (at the planning resolution) reported apart. A second table says where
+//! the lazy plans' time went, set by set (`PlanStats::phases`: the direct edge, the trees,
+//! the path's check at the planning resolution, the repairs; the last of the `--repeat`
+//! plans of each solved problem, summed), and `--json` gives each problem's phases
+//! (`phases_s`).
 //!
 //! Options:
 //! - `--mbm-dir DIR`: the MotionBenchMaker problems (the MBM part is skipped without it).
@@ -90,7 +94,7 @@ use arcade_plan::collision::exact::DEFAULT_MOTION_RESOLUTION_RAD;
 use arcade_plan::collision::fast::{FastChecker, FastOptions, Kernel};
 use arcade_plan::collision::{AcmOptions, AllowedCollisionMatrix};
 use arcade_plan::planner::{
-    Bounds, DynamicDomain, PlanError, Planner, PlannerOptions, ShortcutOptions,
+    Bounds, DynamicDomain, LazyPhases, PlanError, Planner, PlannerOptions, ShortcutOptions,
 };
 use arcade_plan::world::World;
 use rand::{Rng, SeedableRng};
@@ -370,6 +374,10 @@ struct Outcome {
     direct: bool,
     iterations: usize,
     nodes: usize,
+    /// Where the time of the last of the `--repeat` plans went, and that
+    /// plan's time (s).
+    phases: LazyPhases,
+    last_s: f64,
 }
 
 fn load_mbm_problem(
@@ -729,6 +737,8 @@ fn plan_one(
                 direct: false,
                 iterations: 0,
                 nodes: 0,
+                phases: LazyPhases::default(),
+                last_s: 0.0,
             });
         }
     };
@@ -786,6 +796,8 @@ fn plan_one(
         direct,
         iterations: sol.stats.iterations,
         nodes: sol.stats.start_tree_nodes + sol.stats.goal_tree_nodes,
+        phases: sol.stats.phases,
+        last_s: sol.stats.elapsed.as_secs_f64(),
     })
 }
 
@@ -862,6 +874,60 @@ fn summarize(problems: &[Problem], outcomes: &[Outcome]) {
                 o.fault.as_deref().unwrap_or("?")
             );
         }
+    }
+}
+
+/// Where the lazy plans' time went ([`LazyPhases`]), per set: the phases of
+/// the last of the `--repeat` plans of each solved problem, summed, and their
+/// share of those plans' summed time (the rest: the checks of the start and
+/// goal ahead of the direct edge, and of the arguments). Nothing without
+/// lazy plans.
+fn phases_table(problems: &[Problem], outcomes: &[Outcome]) {
+    if outcomes.iter().all(|o| o.phases == LazyPhases::default()) {
+        return;
+    }
+    println!(
+        "\nWhere the lazy plans' time goes (the last plan of each solved problem, summed; \
+         share of the plans' time):\n"
+    );
+    println!(
+        "| set | solved | plans | direct edge (fine) | trees | path check (fine) | repair | rest |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    let mut sets: Vec<&str> = problems.iter().map(|p| p.set.as_str()).collect();
+    sets.dedup();
+    if sets.len() > 1 {
+        sets.push("all");
+    }
+    for set in sets {
+        let solved: Vec<&Outcome> = problems
+            .iter()
+            .zip(outcomes)
+            .filter(|(p, o)| (set == "all" || p.set == set) && o.plan_s.is_some())
+            .map(|(_, o)| o)
+            .collect();
+        let total: f64 = solved.iter().map(|o| o.last_s).sum();
+        let sum = |f: &dyn Fn(&LazyPhases) -> Duration| -> f64 {
+            solved.iter().map(|o| f(&o.phases).as_secs_f64()).sum()
+        };
+        let parts = [
+            sum(&|p| p.direct),
+            sum(&|p| p.trees),
+            sum(&|p| p.path_check),
+            sum(&|p| p.repair),
+        ];
+        let rest = total - parts.iter().sum::<f64>();
+        let cell = |t: f64| format!("{} ({:.0} %)", fmt_time(t), 100.0 * t / total.max(1e-12));
+        println!(
+            "| {set} | {} | {} | {} | {} | {} | {} | {} |",
+            solved.len(),
+            fmt_time(total),
+            cell(parts[0]),
+            cell(parts[1]),
+            cell(parts[2]),
+            cell(parts[3]),
+            cell(rest)
+        );
     }
 }
 
@@ -1021,6 +1087,13 @@ fn problem_json(p: &Problem, o: &Outcome, chain_names: &[String]) -> Value {
         "direct": o.direct,
         "iterations": o.iterations,
         "nodes": o.nodes,
+        "phases_s": o.plan_s.map(|_| json!({
+            "direct": o.phases.direct.as_secs_f64(),
+            "trees": o.phases.trees.as_secs_f64(),
+            "path_check": o.phases.path_check.as_secs_f64(),
+            "repair": o.phases.repair.as_secs_f64(),
+            "plan": o.last_s,
+        })),
         "fault": o.fault,
     })
 }
@@ -1138,6 +1211,7 @@ fn run() -> Result<(), BoxError> {
             outcomes.push(o);
         }
         summarize(problems, &outcomes);
+        phases_table(problems, &outcomes);
         if args.validator == "auto" {
             let mut choice: Vec<f64> = outcomes.iter().map(|o| o.choice_s).collect();
             choice.sort_by(f64::total_cmp);

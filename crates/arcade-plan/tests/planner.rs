@@ -9,8 +9,8 @@ use std::time::Duration;
 use arcade_core::robot::JointLimits;
 use arcade_plan::StateValidator;
 use arcade_plan::planner::{
-    BlendOptions, Bounds, DynamicDomain, InvalidState, JointPath, PlanError, Planner,
-    PlannerOptions, ShortcutOptions, SmoothOptions, TimingLimits, parameterize_blended,
+    BlendOptions, Bounds, DynamicDomain, InvalidState, JointPath, LazyPhases, PlanError, PlanStats,
+    Planner, PlannerOptions, ShortcutOptions, SmoothOptions, TimingLimits, parameterize_blended,
     parameterize_trapezoidal, remove_redundant_vertices, shortcut, smooth,
 };
 use rand::{Rng, SeedableRng};
@@ -1541,6 +1541,72 @@ fn lazy_staged_plans_repair_a_first_stage_that_misses_obstacles() {
         through >= 5,
         "{through} of the first stage's own plans have a waypoint in a ball"
     );
+}
+
+/// The phases of a lazy plan, in order, and their sum, which the plan's
+/// time must cover.
+fn phase_sum(stats: &PlanStats) -> Duration {
+    let p = stats.phases;
+    let sum = p.direct + p.trees + p.path_check + p.repair;
+    assert!(sum <= stats.elapsed, "{p:?} against {:?}", stats.elapsed);
+    sum
+}
+
+#[test]
+fn lazy_plans_report_where_their_time_went() {
+    let bounds = cube(2, 1.0);
+    let (start, goal) = ([-0.9, -0.9], [0.9, 0.9]);
+    // Free space: the direct edge alone.
+    let free = World {
+        dof: 2,
+        obstacles: vec![],
+    };
+    let mut planner = Planner::new(bounds.clone(), options(0)).unwrap();
+    let direct = planner
+        .plan_lazy_staged(&start, &goal, &free, &free, &free)
+        .unwrap();
+    assert!(direct.stats.direct);
+    let p = direct.stats.phases;
+    assert!(p.direct > Duration::ZERO);
+    assert_eq!(
+        (p.trees, p.path_check, p.repair),
+        (Duration::ZERO, Duration::ZERO, Duration::ZERO)
+    );
+    phase_sum(&direct.stats);
+    // Plans that are not lazy have no phases.
+    let plain = planner.plan(&start, &goal, &free).unwrap();
+    assert_eq!(plain.stats.phases, LazyPhases::default());
+    // Walls: trees and the path check; with balls the first stage does not
+    // see, a repair wherever the first stage's path went through one.
+    let walls = thin_walls();
+    let ball = |x: f64, y: f64| Obstacle::Sphere {
+        center: vec![x, y],
+        radius: 0.15,
+    };
+    let world = with_more(&walls, vec![ball(-0.25, 0.05), ball(0.25, -0.05)]);
+    let (first, coarse) = (Sampled::quarter(&walls), Sampled::quarter(&world));
+    let mut repaired = 0;
+    for seed in 0..20 {
+        let mut planner = Planner::new(bounds.clone(), options(seed)).unwrap();
+        let own = planner.plan(&start, &goal, &first).unwrap();
+        let lazy = planner
+            .plan_lazy_staged(&start, &goal, &first, &coarse, &world)
+            .unwrap();
+        let p = lazy.stats.phases;
+        assert!(!lazy.stats.direct, "seed {seed}");
+        assert!(p.direct > Duration::ZERO, "seed {seed}: {p:?}");
+        assert!(p.trees > Duration::ZERO, "seed {seed}: {p:?}");
+        assert!(p.path_check > Duration::ZERO, "seed {seed}: {p:?}");
+        // The first stage's own path (the same trees) in a ball: the fine
+        // check rejects it and the plan repairs it.
+        let through = own.path.waypoints().any(|q| !world.is_valid(q));
+        if through {
+            assert!(p.repair > Duration::ZERO, "seed {seed}: {p:?}");
+            repaired += 1;
+        }
+        phase_sum(&lazy.stats);
+    }
+    assert!(repaired >= 5, "{repaired} of 20 plans repaired");
 }
 
 #[test]

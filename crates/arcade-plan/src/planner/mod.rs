@@ -302,7 +302,7 @@ use thiserror::Error;
 pub use bounds::Bounds;
 pub use parabolic_blend::{BlendOptions, parameterize_blended};
 pub use path::JointPath;
-pub use rrt_connect::{DynamicDomain, PlanStats, Planner, PlannerOptions, Solution};
+pub use rrt_connect::{DynamicDomain, LazyPhases, PlanStats, Planner, PlannerOptions, Solution};
 pub use shortcut::{ShortcutOptions, SmoothOptions, remove_redundant_vertices, shortcut, smooth};
 pub use time_parameterization::{TimedPath, TimingLimits, Trajectory, parameterize_trapezoidal};
 

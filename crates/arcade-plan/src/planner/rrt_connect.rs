@@ -189,6 +189,25 @@ pub struct PlanStats {
     pub elapsed: Duration,
     /// Whether the direct edge start -> goal was the answer.
     pub direct: bool,
+    /// Where the time of a lazy plan went (all zero for the other plans).
+    pub phases: LazyPhases,
+}
+
+/// Where the wall-clock time of a lazy plan
+/// ([`Planner::plan_lazy_into`], [`Planner::plan_lazy_staged_into`]) went.
+/// The phases run one after the other, so their sum is at most
+/// [`PlanStats::elapsed`] (the rest is the checks of the arguments).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LazyPhases {
+    /// The direct edge start -> goal with the fine validator.
+    pub direct: Duration,
+    /// Growing the trees: the first stage and the coarse validator.
+    pub trees: Duration,
+    /// The found path's waypoints and edges with the fine validator.
+    pub path_check: Duration,
+    /// Re-planning what the fine validator rejected (and, where that
+    /// failed, the whole problem with the fine validator).
+    pub repair: Duration,
 }
 
 /// A path and the numbers of the plan that found it.
@@ -605,6 +624,7 @@ impl Planner {
                 goal_tree_nodes: 0,
                 elapsed: t0.elapsed(),
                 direct: true,
+                phases: LazyPhases::default(),
             });
         }
         // The first stage only where it runs at all, and only past the
@@ -702,6 +722,7 @@ impl Planner {
                 goal_tree_nodes: goal_tree.len(),
                 elapsed: t0.elapsed(),
                 direct: false,
+                phases: LazyPhases::default(),
             };
             tracing::trace!(?stats, waypoints = path.len(), "rrt-connect solved");
             return Ok(stats);
@@ -759,7 +780,9 @@ impl Planner {
     /// Seeded and deterministic like `plan_into` (a re-planned edge, or run
     /// of edges, from waypoint `k` uses the seed `seed + k + 1`). The time limit and iteration cap apply to
     /// the whole call; the stats count the coarse plan's iterations plus the
-    /// re-plans'. Errors as `plan_into` with `coarse`, which must accept
+    /// re-plans', and [`PlanStats::phases`] says where the time went (the
+    /// direct edge, the trees, the path's fine checks, the re-plans).
+    /// Errors as `plan_into` with `coarse`, which must accept
     /// the same configurations as `fine` (`is_valid`: only its motion step
     /// differs), so the start and goal are checked once; the fine motion
     /// checks of the path test them again, ends included.
@@ -844,28 +867,41 @@ impl Planner {
         let t0 = Instant::now();
         check_validator_dof(fine.dof(), self.dof())?;
         let saved = self.options.clone();
+        let mut phases = LazyPhases::default();
         if saved.try_direct {
             // The direct edge with the fine checks at once (it is the
             // answer for most table-top problems): the start and goal
             // checks, the edge, and no iterations.
             self.options.max_iterations = 0;
+            let t = Instant::now();
             let direct = self.plan_into(start, goal, fine, path);
+            phases.direct = t.elapsed();
             self.options.max_iterations = saved.max_iterations;
             match direct {
-                Ok(stats) => return Ok(stats),
+                Ok(mut stats) => {
+                    stats.phases = phases;
+                    stats.elapsed = t0.elapsed();
+                    return Ok(stats);
+                }
                 Err(PlanError::IterationCap { .. }) => {}
                 Err(e) => return Err(e),
             }
             self.options.try_direct = false;
         }
+        let t = Instant::now();
         let coarse_plan = self.grow(start, goal, first, coarse, path);
+        phases.trees = t.elapsed();
         self.options = saved.clone();
         let mut stats = coarse_plan?;
+        let t = Instant::now();
         let bad = rejected_runs(path, fine);
+        phases.path_check = t.elapsed();
+        stats.phases = phases;
         if bad.is_empty() {
             stats.elapsed = t0.elapsed();
             return Ok(stats);
         }
+        let t = Instant::now();
         tracing::debug!(
             edges = bad.len(),
             "lazy plan: re-planning edges the fine check rejects"
@@ -891,6 +927,7 @@ impl Planner {
         };
         self.options = saved;
         result?;
+        stats.phases.repair = t.elapsed();
         stats.elapsed = t0.elapsed();
         Ok(stats)
     }
