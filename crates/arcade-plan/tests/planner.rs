@@ -1543,13 +1543,11 @@ fn lazy_staged_plans_repair_a_first_stage_that_misses_obstacles() {
     );
 }
 
-/// The phases of a lazy plan, in order, and their sum, which the plan's
-/// time must cover.
-fn phase_sum(stats: &PlanStats) -> Duration {
+/// A lazy plan's phases run one after the other within its time.
+fn assert_phases_within_elapsed(stats: &PlanStats) {
     let p = stats.phases;
     let sum = p.direct + p.trees + p.path_check + p.repair;
     assert!(sum <= stats.elapsed, "{p:?} against {:?}", stats.elapsed);
-    sum
 }
 
 #[test]
@@ -1572,7 +1570,7 @@ fn lazy_plans_report_where_their_time_went() {
         (p.trees, p.path_check, p.repair),
         (Duration::ZERO, Duration::ZERO, Duration::ZERO)
     );
-    phase_sum(&direct.stats);
+    assert_phases_within_elapsed(&direct.stats);
     // Plans that are not lazy have no phases.
     let plain = planner.plan(&start, &goal, &free).unwrap();
     assert_eq!(plain.stats.phases, LazyPhases::default());
@@ -1604,7 +1602,7 @@ fn lazy_plans_report_where_their_time_went() {
             assert!(p.repair > Duration::ZERO, "seed {seed}: {p:?}");
             repaired += 1;
         }
-        phase_sum(&lazy.stats);
+        assert_phases_within_elapsed(&lazy.stats);
     }
     assert!(repaired >= 5, "{repaired} of 20 plans repaired");
 }
