@@ -879,9 +879,9 @@ fn summarize(problems: &[Problem], outcomes: &[Outcome]) {
 
 /// Where the lazy plans' time went ([`LazyPhases`]), per set: the phases of
 /// the last of the `--repeat` plans of each solved problem, summed, and their
-/// share of those plans' summed time (the rest: the checks of the start and
-/// goal ahead of the direct edge, and of the arguments). Nothing without
-/// lazy plans.
+/// share of those plans' summed time (the rest: the checks of the
+/// arguments and the options' bookkeeping; the start and goal checks are in
+/// the direct edge's phase). Nothing without lazy plans.
 fn phases_table(problems: &[Problem], outcomes: &[Outcome]) {
     if outcomes.iter().all(|o| o.phases == LazyPhases::default()) {
         return;

@@ -903,8 +903,8 @@ impl Planner {
         }
         let t = Instant::now();
         tracing::debug!(
-            edges = bad.len(),
-            "lazy plan: re-planning edges the fine check rejects"
+            runs = bad.len(),
+            "lazy plan: re-planning the runs the fine check rejects"
         );
         let result = self.repair(path, &bad, first, coarse, fine, t0, &mut stats);
         let result = match result {
