@@ -28,10 +28,20 @@ BIN = Path(sys.executable).parent
 JOB = {"task": "reach", "beta": 1.1, "review_count": 8, "seed": 3}
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+def free_ports(n: int) -> list[int]:
+    """`n` distinct free ports: every socket stays bound until all are chosen (one at a time,
+    the system may hand out a port it has just freed again, and Ray refuses a port given to
+    two of its components)."""
+    socks = []
+    try:
+        for _ in range(n):
+            s = socket.socket()
+            socks.append(s)
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
 
 
 def session_pids(sid: int) -> list[int]:
@@ -53,16 +63,17 @@ def cluster():
     env = dict(os.environ, RAY_AUTH_TOKEN=secrets.token_hex(32))
     saved = os.environ.get("RAY_AUTH_TOKEN")
     os.environ["RAY_AUTH_TOKEN"] = env["RAY_AUTH_TOKEN"]
-    port = free_port()
-    ports = {
-        "--node-manager-port": free_port(),
-        "--object-manager-port": free_port(),
-        "--dashboard-port": free_port(),
-        "--dashboard-agent-listen-port": free_port(),
-        "--dashboard-agent-grpc-port": free_port(),
-        "--metrics-export-port": free_port(),
-        "--runtime-env-agent-port": free_port(),
-    }
+    names = [
+        "--node-manager-port",
+        "--object-manager-port",
+        "--dashboard-port",
+        "--dashboard-agent-listen-port",
+        "--dashboard-agent-grpc-port",
+        "--metrics-export-port",
+        "--runtime-env-agent-port",
+    ]
+    port, *rest = free_ports(len(names) + 1)
+    ports = dict(zip(names, rest, strict=True))
     log = open(Path(tmp) / "head.log", "w")  # noqa: SIM115 (closed in the finally below)
     head = subprocess.Popen(
         [
