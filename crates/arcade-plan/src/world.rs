@@ -625,7 +625,29 @@ impl<'a> Confirmed<'a> {
 
     /// [`exact_flagged`](Self::exact_flagged), the fast checker's contact
     /// proof tried only with `try_proof`.
+    ///
+    /// The thread's last [`CONFIRMED_KEPT`] answers are remembered by the
+    /// exact checker's id and the configuration's bits, and a configuration
+    /// asked again gets the remembered answer (the same one: it is this
+    /// checker's): a lazy plan's start and goal are confirmed by their own
+    /// checks, by the direct edge and by the path's check, and each waypoint
+    /// of a path by both its edges. On 100 MBM problems with the official
+    /// meshes (`mbm_bench --repeat 1`, three runs each way, least time per
+    /// problem) it took plans to 0.964 of their time (median ratio; geometric
+    /// mean 0.972).
     fn exact_flagged_with(&self, q: &[f64], try_proof: bool) -> bool {
+        let id = self.exact.id();
+        if let Some(known) = CONFIRMED.with(|c| c.borrow().get(id, q)) {
+            return known;
+        }
+        let free = self.exact_flagged_uncached(q, try_proof);
+        CONFIRMED.with(|c| c.borrow_mut().put(id, q, free));
+        free
+    }
+
+    /// [`exact_flagged_with`](Self::exact_flagged_with) without the
+    /// remembered answers.
+    fn exact_flagged_uncached(&self, q: &[f64], try_proof: bool) -> bool {
         if self.fast.pairs_key() == self.exact.pairs_key() {
             let contact = self.exact.contact_among(q, |touches| {
                 self.fast.flagged_pairs(q, try_proof, &mut |link, others| {
@@ -638,6 +660,57 @@ impl<'a> Confirmed<'a> {
         }
         self.exact.is_valid(q)
     }
+}
+
+/// How many exact confirmations each thread remembers.
+const CONFIRMED_KEPT: usize = 8;
+/// Joints of the configurations remembered (longer ones are not).
+const CONFIRMED_DOF: usize = 16;
+
+/// The last exact answers of a thread ([`Confirmed::exact_flagged_with`]):
+/// (the exact checker's id, the configuration, free), replaced oldest first.
+/// Keyed by the checker's id, never by a fingerprint of its inputs, so that
+/// one checker's answer is never given for another's; the answer given is
+/// the one the checker gave, so plans are the same with or without it, on
+/// any number of threads.
+struct ConfirmCache {
+    entries: [(u64, [f64; CONFIRMED_DOF], bool); CONFIRMED_KEPT],
+    len: usize,
+    next: usize,
+}
+
+impl ConfirmCache {
+    fn get(&self, id: u64, q: &[f64]) -> Option<bool> {
+        if q.len() > CONFIRMED_DOF {
+            return None;
+        }
+        self.entries[..self.len].iter().find_map(|(i, c, free)| {
+            (*i == id && q.iter().zip(c).all(|(a, b)| a.to_bits() == b.to_bits())).then_some(*free)
+        })
+    }
+
+    fn put(&mut self, id: u64, q: &[f64], free: bool) {
+        if q.len() > CONFIRMED_DOF {
+            return;
+        }
+        let e = &mut self.entries[self.next];
+        e.0 = id;
+        e.1[..q.len()].copy_from_slice(q);
+        e.1[q.len()..].fill(f64::NAN);
+        e.2 = free;
+        self.next = (self.next + 1) % CONFIRMED_KEPT;
+        self.len = (self.len + 1).min(CONFIRMED_KEPT);
+    }
+}
+
+thread_local! {
+    static CONFIRMED: std::cell::RefCell<ConfirmCache> = const {
+        std::cell::RefCell::new(ConfirmCache {
+            entries: [(0, [0.0; CONFIRMED_DOF], false); CONFIRMED_KEPT],
+            len: 0,
+            next: 0,
+        })
+    };
 }
 
 /// The fast checker alone, with the joint limits and fixed-link contacts

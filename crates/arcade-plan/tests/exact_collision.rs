@@ -364,6 +364,48 @@ fn links_that_move_together_are_checked_once() {
     assert!(checker(&scene).is_valid(&ZERO));
 }
 
+/// The planning validator remembers its last exact answers per thread;
+/// one world's answer at a configuration must never be given for another
+/// world's. Two worlds whose box sits just clear of the gripper and just in
+/// contact with it (the spheres flag both, so the exact checker decides),
+/// asked in turn at the same configuration.
+#[test]
+fn remembered_confirmations_belong_to_their_world() {
+    let robot = fetch();
+    let chain = arm(&robot);
+    let tip = chain.fk(&ZERO).unwrap().trans;
+    let side = 0.04;
+    let at = |gap: f64| [tip.x + gap, tip.y, tip.z];
+    let free = |gap: f64| checker(&scene_with(vec![probe("block", at(gap), side)])).is_valid(&ZERO);
+    // Where the block's centre leaves the gripper, to 0.1 mm.
+    let (mut touching, mut clear) = (0.0, 0.4);
+    assert!(!free(touching) && free(clear));
+    while clear - touching > 1e-4 {
+        let mid = 0.5 * (touching + clear);
+        if free(mid) {
+            clear = mid;
+        } else {
+            touching = mid;
+        }
+    }
+    let world = |gap: f64| {
+        let scene = scene_with(vec![probe("block", at(gap), side)]);
+        arcade_plan::world::World::new(&robot, &chain, &scene, None).unwrap()
+    };
+    let (near, into) = (world(clear + 5e-4), world(touching - 5e-4));
+    assert!(!near.fast.is_valid(&ZERO) && !into.fast.is_valid(&ZERO));
+    for round in 0..3 {
+        assert!(near.validator(true).is_valid(&ZERO), "round {round}");
+        assert!(!into.validator(true).is_valid(&ZERO), "round {round}");
+        assert!(near.planning_validator().is_valid(&ZERO), "round {round}");
+        assert!(!into.planning_validator().is_valid(&ZERO), "round {round}");
+    }
+    // A motion that starts there answers as its world does too.
+    let away = [0.0, -0.6, 0.0, 0.0, 0.0, 0.0, 0.0];
+    assert!(near.validator(true).is_motion_valid(&ZERO, &away));
+    assert!(!into.validator(true).is_motion_valid(&ZERO, &away));
+}
+
 #[test]
 fn paths_are_checked_at_the_stated_resolution() {
     let robot = fetch();

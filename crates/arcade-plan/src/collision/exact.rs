@@ -1201,6 +1201,12 @@ impl ExactChecker {
         })
     }
 
+    /// Identifies this checker (and its clones, which give the same
+    /// answers): distinct for every checker built in the process.
+    pub(crate) fn id(&self) -> u64 {
+        self.axes_id
+    }
+
     /// The fingerprint of the robot, group and scene (see [`super::fast::pairs_key`]).
     pub(crate) fn pairs_key(&self) -> u64 {
         self.pairs_key
