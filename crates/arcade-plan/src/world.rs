@@ -668,23 +668,28 @@ const CONFIRMED_KEPT: usize = 8;
 const CONFIRMED_DOF: usize = 16;
 
 /// The last exact answers of a thread ([`Confirmed::exact_flagged_with`]):
-/// (the exact checker's id, the configuration, free), replaced oldest first.
+/// (the exact checker's id, the configuration, free), replaced oldest first;
+/// an entry not yet written has the id [`NO_CHECKER`]. Only the first
+/// `q.len()` values of a configuration are compared: one checker's
+/// configurations all have its number of joints.
 /// Keyed by the checker's id, never by a fingerprint of its inputs, so that
 /// one checker's answer is never given for another's; the answer given is
 /// the one the checker gave, so plans are the same with or without it, on
 /// any number of threads.
 struct ConfirmCache {
     entries: [(u64, [f64; CONFIRMED_DOF], bool); CONFIRMED_KEPT],
-    len: usize,
     next: usize,
 }
+
+/// The id of no checker (ids count up from 0, one per checker built).
+const NO_CHECKER: u64 = u64::MAX;
 
 impl ConfirmCache {
     fn get(&self, id: u64, q: &[f64]) -> Option<bool> {
         if q.len() > CONFIRMED_DOF {
             return None;
         }
-        self.entries[..self.len].iter().find_map(|(i, c, free)| {
+        self.entries.iter().find_map(|(i, c, free)| {
             (*i == id && q.iter().zip(c).all(|(a, b)| a.to_bits() == b.to_bits())).then_some(*free)
         })
     }
@@ -696,18 +701,15 @@ impl ConfirmCache {
         let e = &mut self.entries[self.next];
         e.0 = id;
         e.1[..q.len()].copy_from_slice(q);
-        e.1[q.len()..].fill(f64::NAN);
         e.2 = free;
         self.next = (self.next + 1) % CONFIRMED_KEPT;
-        self.len = (self.len + 1).min(CONFIRMED_KEPT);
     }
 }
 
 thread_local! {
     static CONFIRMED: std::cell::RefCell<ConfirmCache> = const {
         std::cell::RefCell::new(ConfirmCache {
-            entries: [(0, [0.0; CONFIRMED_DOF], false); CONFIRMED_KEPT],
-            len: 0,
+            entries: [(NO_CHECKER, [0.0; CONFIRMED_DOF], false); CONFIRMED_KEPT],
             next: 0,
         })
     };
