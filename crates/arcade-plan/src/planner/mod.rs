@@ -164,8 +164,8 @@
 //! `Vec<usize>` of parent indices. Nearest neighbours come from a linear scan
 //! over a second copy of the coordinates, in blocks of 8 nodes stored
 //! dimension by dimension, so that one pass computes 8 squared distances in
-//! SIMD registers (AVX2 where the CPU has it, detected at run time; the
-//! compiler's baseline otherwise). Each distance is summed over the
+//! SIMD registers (AVX-512F or AVX2 where the CPU has it, detected at run
+//! time; the compiler's baseline otherwise). Each distance is summed over the
 //! coordinates in the same order as a node-by-node scan and the first node
 //! of the least distance wins, so the answer is that scan's, bit for bit (a
 //! unit test compares them). Why a scan and not a KD-tree or GNAT: the trees

@@ -243,12 +243,13 @@ struct Tree {
     /// The least and greatest coordinate of the nodes, joint by joint.
     low: Vec<f64>,
     high: Vec<f64>,
-    /// Whether the scan may use AVX2 (detected once, at construction).
-    avx2: bool,
+    /// The nearest-neighbour scan's instruction set (detected once, at
+    /// construction).
+    scan: Scan,
 }
 
-/// Nodes per block of the nearest-neighbour scan: two AVX2 registers of
-/// `f64`, four SSE2 ones.
+/// Nodes per block of the nearest-neighbour scan: one AVX-512 register of
+/// `f64`, two AVX2 ones, four SSE2 ones.
 const NN_LANES: usize = 8;
 
 /// Parent of a root.
@@ -266,7 +267,7 @@ impl Tree {
             radius_max: 0.0,
             low: vec![f64::INFINITY; dof],
             high: vec![f64::NEG_INFINITY; dof],
-            avx2: avx2_available(),
+            scan: Scan::best(),
         }
     }
 
@@ -353,24 +354,70 @@ impl Tree {
     /// of a node-by-node scan, bit for bit (a unit test compares them).
     #[inline]
     fn nearest(&self, q: &[f64]) -> (usize, f64) {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: `avx2` is set only where the CPU has AVX2.
-            return unsafe { nearest_avx2(&self.blocks, q) };
-        }
-        nearest_blocks(&self.blocks, q)
+        self.scan.nearest(&self.blocks, q)
     }
 }
 
-/// Whether this CPU runs the AVX2 scan.
-fn avx2_available() -> bool {
+/// The instruction set of the nearest-neighbour scan ([`nearest_blocks`]),
+/// the widest this CPU has: the same arithmetic in each (no FMA), so the
+/// same answer, bit for bit (a unit test compares them). With AVX-512 a
+/// block's 8 distances are one register. On a 2-core AMD EPYC
+/// (`mbm_bench --repeat 3`, alternating with AVX2 in rounds) it took the
+/// bookshelves' plans, whose trees grow to thousands of nodes, from 326.9
+/// to 315.2 ms summed on 25 of them (three rounds, median ratio 0.985; the
+/// other sets within the noise) and from 474.3 to 462.4 ms on 40 (four
+/// rounds, 0.988); an earlier try on another machine found no difference
+/// (BENCHMARKS.md).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Scan {
+    Portable,
     #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
+    Avx2,
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+impl Scan {
+    fn best() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Scan::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Scan::Avx2;
+            }
+        }
+        Scan::Portable
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
+
+    /// Every scan this CPU can run (for tests).
+    #[cfg(test)]
+    fn available() -> Vec<Self> {
+        let mut all = vec![Scan::Portable];
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                all.push(Scan::Avx2);
+            }
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                all.push(Scan::Avx512);
+            }
+        }
+        all
+    }
+
+    #[inline]
+    fn nearest(self, blocks: &[f64], q: &[f64]) -> (usize, f64) {
+        match self {
+            Scan::Portable => nearest_blocks(blocks, q),
+            // SAFETY: `Scan::best` and `Scan::available` give these only
+            // where the CPU has the instructions.
+            #[cfg(target_arch = "x86_64")]
+            Scan::Avx2 => unsafe { nearest_avx2(blocks, q) },
+            #[cfg(target_arch = "x86_64")]
+            Scan::Avx512 => unsafe { nearest_avx512(blocks, q) },
+        }
     }
 }
 
@@ -381,6 +428,16 @@ fn avx2_available() -> bool {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn nearest_avx2(blocks: &[f64], q: &[f64]) -> (usize, f64) {
+    nearest_blocks(blocks, q)
+}
+
+/// [`nearest_blocks`] compiled for AVX-512F (the same arithmetic: no FMA).
+///
+/// # Safety
+/// The CPU must have AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn nearest_avx512(blocks: &[f64], q: &[f64]) -> (usize, f64) {
     nearest_blocks(blocks, q)
 }
 
@@ -1282,8 +1339,10 @@ mod tests {
                 let (i, d2) = tree.nearest(&q);
                 let (j, e2) = nearest_one_by_one(&tree, &q);
                 assert_eq!((i, d2.to_bits()), (j, e2.to_bits()), "dof {dof}, {n} nodes");
-                let portable = nearest_blocks(&tree.blocks, &q);
-                assert_eq!((portable.0, portable.1.to_bits()), (j, e2.to_bits()));
+                for scan in Scan::available() {
+                    let (k, f2) = scan.nearest(&tree.blocks, &q);
+                    assert_eq!((k, f2.to_bits()), (j, e2.to_bits()), "{scan:?}");
+                }
             }
         }
     }
