@@ -132,6 +132,7 @@ struct Args {
     first_stage_iterations: usize,
     range: Option<f64>,
     balance_trees: bool,
+    batch_extensions: bool,
     dynamic_domain: Option<DynamicDomain>,
     far_end_first: bool,
     conservative_first_stage: bool,
@@ -183,6 +184,7 @@ fn parse_args() -> Result<Args, BoxError> {
         first_stage_iterations: PlannerOptions::default().first_stage_iterations,
         range: None,
         balance_trees: PlannerOptions::default().balance_trees,
+        batch_extensions: PlannerOptions::default().batch_extensions,
         dynamic_domain: PlannerOptions::default().dynamic_domain,
         far_end_first: true,
         conservative_first_stage: false,
@@ -224,6 +226,7 @@ fn parse_args() -> Result<Args, BoxError> {
             "--opening-scale" => a.opening_scale = Some(positive(&flag, value()?.parse()?)?),
             "--opening-iterations" => a.opening_iterations = Some(value()?.parse()?),
             "--no-balance" => a.balance_trees = false,
+            "--no-batch-extensions" => a.batch_extensions = false,
             "--no-dynamic-domain" => a.dynamic_domain = None,
             "--dd-radius" => {
                 let radius = positive(&flag, value()?.parse()?)?;
@@ -269,7 +272,7 @@ fn parse_args() -> Result<Args, BoxError> {
                     "mbm_bench [--mbm-dir DIR] [--sets a,b] [--limit N] [--urdf FILE] [--package-dir DIR] \
                      [--srdf FILE] [--time-limit-ms MS] [--seed S] [--repeat N] [--planning-resolution RAD] \
                      [--resolution RAD] [--validator auto|confirmed|fast|exact] [--fast-resolution RAD] \
-                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--opening-scale S] [--opening-iterations N] [--no-balance] [--no-dynamic-domain] [--dd-radius R] [--no-far-end-first] [--conservative-first-stage] [--no-clear-tables] [--first-stage-iterations N] \
+                     [--kernel scalar|portable|avx2|avx512] [--coarse-resolution RAD|off] [--range R] [--opening-scale S] [--opening-iterations N] [--no-balance] [--no-batch-extensions] [--no-dynamic-domain] [--dd-radius R] [--no-far-end-first] [--conservative-first-stage] [--no-clear-tables] [--first-stage-iterations N] \
                      [--tabletop N] [--no-rates] [--conservatism N] [--json FILE]\n\
                      --repeat: plan each MBM problem N times and report the least time (default 1); \
                      --planning-resolution: motion-check joint step of the confirmed/exact validator \
@@ -280,7 +283,8 @@ fn parse_args() -> Result<Args, BoxError> {
                      the planner's longest extension step (default: PlannerOptions' default); --opening-scale, \
                      --opening-iterations: the step of the first iterations (times the range) and how many (default: \
                      PlannerOptions' defaults; --opening-iterations 0: none); --no-balance: \
-                     the trees take turns instead of the smaller one extending; --no-dynamic-domain: plain \
+                     the trees take turns instead of the smaller one extending; --no-batch-extensions: \
+                     the first stage's extensions one at a time throughout; --no-dynamic-domain: plain \
                      RRT-Connect sampling; --dd-radius: the dynamic-domain radius of a node whose extension \
                      failed (default: DynamicDomain's default); --no-far-end-first: the trees' \
                      motions do not test their far end before the other points; --no-clear-tables: the fast \
@@ -659,6 +663,7 @@ fn plan_one(
                 time_limit: Some(args.time_limit),
                 range: args.range.unwrap_or(PlannerOptions::default().range),
                 balance_trees: args.balance_trees,
+                batch_extensions: args.batch_extensions,
                 dynamic_domain: args.dynamic_domain,
                 first_stage_iterations: args.first_stage_iterations,
                 opening_scale: args
@@ -1173,6 +1178,7 @@ fn run() -> Result<(), BoxError> {
             "opening_scale": args.opening_scale.unwrap_or(PlannerOptions::default().opening_scale),
             "opening_iterations": args.opening_iterations.unwrap_or(PlannerOptions::default().opening_iterations),
             "balance_trees": args.balance_trees,
+            "batch_extensions": args.batch_extensions,
             "dynamic_domain": args.dynamic_domain.map(|d| json!({"radius": d.radius, "alpha": d.alpha, "min_radius": d.min_radius})),
             "far_end_first": args.far_end_first,
             "conservative_first_stage": args.conservative_first_stage,

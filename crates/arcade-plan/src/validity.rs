@@ -28,4 +28,30 @@ pub trait StateValidator: Sync {
     fn motion_resolution(&self) -> Option<f64> {
         None
     }
+
+    /// Whether each configuration of `qs` (`out.len()` of them, [`dof`](Self::dof)
+    /// values each) is valid, into `out`: [`is_valid`](Self::is_valid)'s
+    /// answers. The default asks one at a time; implementations may test
+    /// them together ([`batches`](Self::batches)).
+    fn are_valid(&self, qs: &[f64], out: &mut [bool]) {
+        let dof = self.dof().max(1);
+        for (o, q) in out.iter_mut().zip(qs.chunks_exact(dof)) {
+            *o = self.is_valid(q);
+        }
+    }
+
+    /// Whether [`are_valid`](Self::are_valid) tests configurations together,
+    /// faster than one at a time (the planner then batches extensions,
+    /// [`crate::planner::PlannerOptions::batch_extensions`]). Default false.
+    fn batches(&self) -> bool {
+        false
+    }
+
+    /// [`is_motion_valid`](Self::is_motion_valid) for a `b` that
+    /// [`is_valid`](Self::is_valid) passed: the same answer, and
+    /// implementations may skip testing `b` again. The default tests the
+    /// whole motion.
+    fn is_motion_valid_to_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        self.is_motion_valid(a, b)
+    }
 }

@@ -758,6 +758,33 @@ impl StateValidator for SpheresOnly<'_> {
     fn motion_resolution(&self) -> Option<f64> {
         Some(self.resolution_rad)
     }
+
+    /// The fast checker's widest kernel over the batch (the same answers as
+    /// one at a time: the kernels agree lane by lane).
+    fn are_valid(&self, qs: &[f64], out: &mut [bool]) {
+        let dof = self.fast.dof();
+        if self.exact.static_contact().is_some() || self.fast.check_batch(qs, out).is_err() {
+            out.iter_mut().for_each(|o| *o = false);
+            return;
+        }
+        for (o, q) in out.iter_mut().zip(qs.chunks_exact(dof.max(1))) {
+            *o = *o && self.exact.within_limits(q);
+        }
+    }
+
+    fn batches(&self) -> bool {
+        self.fast.kernel().lanes() > 1
+    }
+
+    fn is_motion_valid_to_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        let exact = self.exact;
+        exact.static_contact().is_none()
+            && exact.within_limits(a)
+            && exact.within_limits(b)
+            && self
+                .fast
+                .is_motion_valid_at_far_passed(a, b, self.resolution_rad)
+    }
 }
 
 impl StateValidator for Confirmed<'_> {

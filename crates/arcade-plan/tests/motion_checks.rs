@@ -462,6 +462,33 @@ fn agreement(
                 "{label}: edge {i}"
             );
         }
+        // Batched checks (the planner's batched extensions) answer as one
+        // configuration at a time, and a motion to a valid far end as the
+        // whole motion.
+        let dof = a.len();
+        let mut points = Vec::with_capacity(edge.len() * dof);
+        for k in 0..edge.len() {
+            edge.point(k, &mut q);
+            points.extend_from_slice(&q);
+        }
+        for v in [&spheres, &spheres_far] {
+            assert!(v.batches() || world.fast.kernel().lanes() == 1);
+            let mut out = vec![!pointwise; edge.len()];
+            v.are_valid(&points, &mut out);
+            for (k, o) in out.iter().enumerate() {
+                let p = &points[k * dof..(k + 1) * dof];
+                assert_eq!(*o, v.is_valid(p), "{label}: edge {i}, point {k}");
+            }
+            for (x, y) in [(&a, &b), (&b, &a)] {
+                if v.is_valid(y) {
+                    assert_eq!(
+                        v.is_motion_valid_to_valid(x, y),
+                        v.is_motion_valid(x, y),
+                        "{label}: edge {i}"
+                    );
+                }
+            }
+        }
         for q in [&a, &b] {
             assert_eq!(
                 confirmed.is_valid(q),

@@ -381,12 +381,16 @@ fn same_seed_same_path_and_the_planner_is_reusable() {
     assert!(others.iter().any(|p| *p != first.path));
 }
 
-/// A goal inside a closed square ring of boxes.
-fn enclosed_goal() -> World {
-    let wall = |lower: [f64; 2], upper: [f64; 2]| Obstacle::Box {
+/// A 2-D box obstacle.
+fn wall(lower: [f64; 2], upper: [f64; 2]) -> Obstacle {
+    Obstacle::Box {
         lower: lower.to_vec(),
         upper: upper.to_vec(),
-    };
+    }
+}
+
+/// A goal inside a closed square ring of boxes.
+fn enclosed_goal() -> World {
     World {
         dof: 2,
         obstacles: vec![
@@ -1439,6 +1443,98 @@ fn staged_plans_hand_over_to_the_second_validator_and_stay_valid_for_it() {
         let plain = planner.plan(&start, &goal, &world).unwrap();
         assert_eq!(none.path, plain.path, "seed {seed}");
     }
+}
+
+/// `inner` as a first stage that tests configurations in batches (one at a
+/// time underneath), counting its batches.
+struct Batched<'a> {
+    inner: &'a World,
+    batches: std::sync::atomic::AtomicUsize,
+}
+
+impl StateValidator for Batched<'_> {
+    fn dof(&self) -> usize {
+        self.inner.dof()
+    }
+    fn is_valid(&self, q: &[f64]) -> bool {
+        self.inner.is_valid(q)
+    }
+    fn is_motion_valid(&self, a: &[f64], b: &[f64]) -> bool {
+        self.inner.is_motion_valid(a, b)
+    }
+    fn batches(&self) -> bool {
+        true
+    }
+    fn are_valid(&self, qs: &[f64], out: &mut [bool]) {
+        self.batches
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        assert_eq!(qs.len(), out.len() * self.dof());
+        for (o, q) in out.iter_mut().zip(qs.chunks_exact(self.dof())) {
+            *o = self.inner.is_valid(q);
+        }
+    }
+}
+
+#[test]
+fn staged_plans_batch_the_extensions_of_a_trapped_tree_and_stay_valid_and_deterministic() {
+    // The start and the goal in small rooms with a gap 0.02 wide in one
+    // wall each: nearly every extension of either tree hits a wall.
+    let world = World {
+        dof: 2,
+        obstacles: vec![
+            wall([0.2, 0.2], [0.8, 0.3]),
+            wall([0.2, 0.7], [0.8, 0.8]),
+            wall([0.2, 0.2], [0.3, 0.49]),
+            wall([0.2, 0.51], [0.3, 0.8]),
+            wall([0.7, 0.2], [0.8, 0.8]),
+            // The start in the same room mirrored, its gap in its right wall.
+            wall([-0.8, -0.3], [-0.2, -0.2]),
+            wall([-0.8, -0.8], [-0.2, -0.7]),
+            wall([-0.3, -0.49], [-0.2, -0.2]),
+            wall([-0.3, -0.8], [-0.2, -0.51]),
+            wall([-0.8, -0.8], [-0.7, -0.2]),
+        ],
+    };
+    let first = Batched {
+        inner: &world,
+        batches: std::sync::atomic::AtomicUsize::new(0),
+    };
+    let take = || first.batches.swap(0, std::sync::atomic::Ordering::Relaxed);
+    let bounds = cube(2, 1.0);
+    let (start, goal) = ([-0.65, -0.35], [0.65, 0.35]);
+    let mut batched_plans = 0;
+    for seed in 0..6 {
+        let opts = PlannerOptions {
+            max_iterations: 200_000,
+            ..options(seed)
+        };
+        let mut planner = Planner::new(bounds.clone(), opts.clone()).unwrap();
+        let plan = planner.plan_staged(&start, &goal, &first, &world).unwrap();
+        let batches = take();
+        batched_plans += usize::from(batches > 0);
+        assert_path_valid(&plan.path, &world, &bounds, &start, &goal);
+        // The same seed, the same plan: again, and from a new planner.
+        let again = planner.plan_staged(&start, &goal, &first, &world).unwrap();
+        assert_eq!(plan.path, again.path, "seed {seed}");
+        assert_eq!(take(), batches, "seed {seed}");
+        let mut fresh = Planner::new(bounds.clone(), opts.clone()).unwrap();
+        let fresh = fresh.plan_staged(&start, &goal, &first, &world).unwrap();
+        assert_eq!(plan.path, fresh.path, "seed {seed}");
+        take();
+        // Without batching, no batch is asked for.
+        let mut single = Planner::new(
+            bounds.clone(),
+            PlannerOptions {
+                batch_extensions: false,
+                ..opts
+            },
+        )
+        .unwrap();
+        let single = single.plan_staged(&start, &goal, &first, &world).unwrap();
+        assert_eq!(take(), 0, "seed {seed}");
+        assert_path_valid(&single.path, &world, &bounds, &start, &goal);
+    }
+    assert!(batched_plans >= 3, "{batched_plans} of 6 plans batched");
 }
 
 #[test]

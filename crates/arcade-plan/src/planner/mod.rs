@@ -77,6 +77,26 @@
 //!    2.27-2.32): the distance fields of the rigid torso and base, the same
 //!    in both, take most of a check's time. It is not used by the
 //!    generator, whose staged plans are not lazy.
+//!
+//!    Where the first stage's trees are trapped, nearly every extension
+//!    fails at its far end (temporary counters, official meshes: 98.5 % of
+//!    the first stage's extensions on 30 bookshelves, 81 % on 90 box and
+//!    table problems), and each far end is one configuration for the
+//!    one-lane kernel. Once [`BATCH_AFTER`] (256) of the stage's
+//!    extensions were tried and 95 % of them failed, the active tree draws
+//!    16 samples at once, the far ends of their steps go to the widest
+//!    kernel in one call ([`crate::StateValidator::are_valid`], the same answers
+//!    as one at a time), and they are taken one per iteration in order,
+//!    the rest of a motion tested only where its far end passed, until one
+//!    adds a node; the batch's other samples are then dropped, since the
+//!    grown tree may have nearer nodes for them
+//!    ([`PlannerOptions::batch_extensions`]). Plans stay deterministic:
+//!    the samples come from the same stream in the same order. Batching
+//!    from the first extension, or at 90 % after 32, made the box and
+//!    table plans slower (median ratio 1.25 and 1.09 on the box set: a
+//!    batch whose samples mostly succeed wastes its lanes); at the
+//!    thresholds above those plans are unchanged and the bookshelves'
+//!    plans take 0.76-0.85 of their time (BENCHMARKS.md).
 //! 2. [`shortcut`] shortens it (random shortcuts, then
 //!    [`remove_redundant_vertices`]); [`smooth`] optionally cuts corners.
 //!    Both only ever insert edges that the validator's motion check accepted.
@@ -302,7 +322,9 @@ use thiserror::Error;
 pub use bounds::Bounds;
 pub use parabolic_blend::{BlendOptions, parameterize_blended};
 pub use path::JointPath;
-pub use rrt_connect::{DynamicDomain, LazyPhases, PlanStats, Planner, PlannerOptions, Solution};
+pub use rrt_connect::{
+    BATCH_AFTER, DynamicDomain, LazyPhases, PlanStats, Planner, PlannerOptions, Solution,
+};
 pub use shortcut::{ShortcutOptions, SmoothOptions, remove_redundant_vertices, shortcut, smooth};
 pub use time_parameterization::{TimedPath, TimingLimits, Trajectory, parameterize_trapezoidal};
 

@@ -68,6 +68,16 @@ pub struct PlannerOptions {
     /// How many iterations step by `range * opening_scale` (0: none).
     /// Default 150.
     pub opening_iterations: usize,
+    /// Batched extensions in the first stage of a staged plan: once
+    /// [`BATCH_AFTER`] of the stage's extensions were tried and at least 95 %
+    /// of them failed, and the first validator tests configurations
+    /// together ([`StateValidator::batches`]), the active tree draws 16
+    /// samples at a time and their far ends are tested in one call
+    /// ([`StateValidator::are_valid`]); the ones that pass go on to the
+    /// rest of their motion one by one, in order, until one adds a node
+    /// (the batch's remaining samples are then dropped). Default true: see
+    /// the [module docs](super) for what it measured.
+    pub batch_extensions: bool,
 }
 
 /// The radii of dynamic-domain sampling ([`PlannerOptions::dynamic_domain`]).
@@ -113,6 +123,7 @@ impl Default for PlannerOptions {
             first_stage_iterations: 5000,
             opening_scale: 5.0 / 3.0,
             opening_iterations: 150,
+            batch_extensions: true,
         }
     }
 }
@@ -172,6 +183,13 @@ impl PlannerOptions {
 /// lies within the active tree's domain (the iteration ends without an
 /// extension after that many).
 const DD_TRIES: usize = 100;
+
+/// First-stage extensions tried before batching may start
+/// ([`PlannerOptions::batch_extensions`]).
+pub const BATCH_AFTER: u64 = 256;
+
+/// Samples per batch of extensions (the widest kernel's lanes).
+const BATCH: usize = 16;
 
 /// Smallest accepted [`PlannerOptions::range`].
 const MIN_RANGE: f64 = 1e-4;
@@ -497,6 +515,8 @@ pub struct Planner {
     /// Whether a lazy plan is re-planning an edge (whose own rejected
     /// edges are then re-planned with the fine checks alone).
     repairing: bool,
+    /// Each tree's batch of extensions (start, goal).
+    batches: [Batch; 2],
 }
 
 impl Planner {
@@ -516,6 +536,7 @@ impl Planner {
             box_low: vec![0.0; dof],
             box_high: vec![0.0; dof],
             repairing: false,
+            batches: [Batch::new(dof), Batch::new(dof)],
             bounds,
             options,
         })
@@ -698,11 +719,18 @@ impl Planner {
             box_low,
             box_high,
             repairing: _,
+            batches,
         } = self;
         start_tree.reset(start);
         goal_tree.reset(goal);
         let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(options.seed);
         let mut side = Side::Start;
+        for b in batches.iter_mut() {
+            b.clear();
+        }
+        // The first stage's extensions tried and failed (for batching).
+        let (mut tried, mut failed) = (0u64, 0u64);
+        let may_batch = options.batch_extensions && first.is_some_and(|(f, _)| f.batches());
 
         for iteration in 0..options.max_iterations {
             let range = if iteration < options.opening_iterations {
@@ -741,23 +769,49 @@ impl Planner {
             // domain.
             let dd = options.dynamic_domain.as_ref();
             let mut extension = Extension::Outside;
-            if dd.is_some() {
-                active.domain_box(bounds.lower(), bounds.upper(), box_low, box_high);
-            } else {
-                box_low.copy_from_slice(bounds.lower());
-                box_high.copy_from_slice(bounds.upper());
+            let in_first = first.filter(|&(_, k)| iteration < k).map(|(f, _)| f);
+            let batching = may_batch && tried >= BATCH_AFTER && failed * 20 >= tried * 19;
+            match in_first {
+                Some(f) if batching => {
+                    let batch = &mut batches[usize::from(!forward)];
+                    // A sample whose node's domain shrank since it was drawn
+                    // is skipped; so are up to `DD_TRIES` of them.
+                    for _ in 0..DD_TRIES {
+                        if batch.is_spent(active) {
+                            set_box(active, bounds, dd, box_low, box_high);
+                            let draw = Draw {
+                                low: box_low,
+                                high: box_high,
+                                range,
+                                dd,
+                            };
+                            batch.fill(active, &mut rng, &draw, f);
+                        }
+                        extension = batch.next(active, dd, f);
+                        if !matches!(extension, Extension::Outside) {
+                            break;
+                        }
+                    }
+                }
+                _ => {
+                    set_box(active, bounds, dd, box_low, box_high);
+                    for _ in 0..if dd.is_some() { DD_TRIES } else { 1 } {
+                        for ((s, lo), hi) in sample.iter_mut().zip(&*box_low).zip(&*box_high) {
+                            *s = lo + rng.random::<f64>() * (hi - lo);
+                        }
+                        extension = match in_first {
+                            Some(f) => extend(active, sample, step, range, dd, f),
+                            None => extend(active, sample, step, range, dd, validator),
+                        };
+                        if !matches!(extension, Extension::Outside) {
+                            break;
+                        }
+                    }
+                }
             }
-            for _ in 0..if dd.is_some() { DD_TRIES } else { 1 } {
-                for ((s, lo), hi) in sample.iter_mut().zip(&*box_low).zip(&*box_high) {
-                    *s = lo + rng.random::<f64>() * (hi - lo);
-                }
-                extension = match first {
-                    Some((f, k)) if iteration < k => extend(active, sample, step, range, dd, f),
-                    _ => extend(active, sample, step, range, dd, validator),
-                };
-                if !matches!(extension, Extension::Outside) {
-                    break;
-                }
+            if in_first.is_some() && !matches!(extension, Extension::Outside) {
+                tried += 1;
+                failed += u64::from(matches!(extension, Extension::Failed));
             }
             let Extension::Added(new) = extension else {
                 continue;
@@ -1163,18 +1217,182 @@ fn extend<V: StateValidator + ?Sized>(
         step
     };
     let valid = validator.is_motion_valid(from, q);
+    settle(tree, near, radius, valid.then_some(q), dd)
+}
+
+/// The box the active tree's samples are drawn in: its dynamic domains'
+/// ([`Tree::domain_box`]) or the bounds.
+fn set_box(
+    tree: &Tree,
+    bounds: &Bounds,
+    dd: Option<&DynamicDomain>,
+    box_low: &mut [f64],
+    box_high: &mut [f64],
+) {
+    if dd.is_some() {
+        tree.domain_box(bounds.lower(), bounds.upper(), box_low, box_high);
+    } else {
+        box_low.copy_from_slice(bounds.lower());
+        box_high.copy_from_slice(bounds.upper());
+    }
+}
+
+/// How a batch draws its samples: the box, the step, the domains.
+struct Draw<'a> {
+    low: &'a [f64],
+    high: &'a [f64],
+    range: f64,
+    dd: Option<&'a DynamicDomain>,
+}
+
+/// What one sample of a [`Batch`] became.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Drawn {
+    /// No sample of `DD_TRIES` fell in its nearest node's domain.
+    Outside,
+    /// The sample is a node already.
+    Node,
+    /// A far end to test: its index among the batch's far ends.
+    FarEnd(usize),
+}
+
+/// A tree's batch of extensions ([`PlannerOptions::batch_extensions`]):
+/// [`BATCH`] samples drawn at once, each with its nearest node and the
+/// far end of the step towards it, the far ends tested in one call, then
+/// taken one per iteration, in order, while the tree is unchanged. Its
+/// buffers are the planner's, kept between plans.
+#[derive(Clone, Debug)]
+struct Batch {
+    far: Vec<f64>,
+    sample: Vec<f64>,
+    drawn: [Drawn; BATCH],
+    near: [usize; BATCH],
+    d2: [f64; BATCH],
+    valid: [bool; BATCH],
+    /// The next sample to take.
+    next: usize,
+    /// The tree's size when the batch was drawn.
+    tree_len: usize,
+}
+
+impl Batch {
+    fn new(dof: usize) -> Self {
+        Self {
+            far: vec![0.0; BATCH * dof],
+            sample: vec![0.0; dof],
+            drawn: [Drawn::Outside; BATCH],
+            near: [0; BATCH],
+            d2: [0.0; BATCH],
+            valid: [false; BATCH],
+            next: BATCH,
+            tree_len: 0,
+        }
+    }
+
+    /// Empties the batch (a new plan).
+    fn clear(&mut self) {
+        self.next = BATCH;
+    }
+
+    /// Whether every sample was taken, or `tree` grew since they were drawn
+    /// (their nearest nodes may have changed).
+    fn is_spent(&self, tree: &Tree) -> bool {
+        self.next >= BATCH || self.tree_len != tree.len()
+    }
+
+    /// Draws [`BATCH`] samples for `tree` as [`extend`] would, each the
+    /// first of up to `DD_TRIES` within its nearest node's domain, and tests
+    /// their far ends together.
+    fn fill<V: StateValidator + ?Sized>(
+        &mut self,
+        tree: &Tree,
+        rng: &mut rand_xoshiro::Xoshiro256PlusPlus,
+        draw: &Draw<'_>,
+        validator: &V,
+    ) {
+        let dof = tree.dof;
+        self.next = 0;
+        self.tree_len = tree.len();
+        let mut ends = 0;
+        for j in 0..BATCH {
+            self.drawn[j] = Drawn::Outside;
+            for _ in 0..if draw.dd.is_some() { DD_TRIES } else { 1 } {
+                for ((s, lo), hi) in self.sample.iter_mut().zip(draw.low).zip(draw.high) {
+                    *s = lo + rng.random::<f64>() * (hi - lo);
+                }
+                let (near, d2) = tree.nearest(&self.sample);
+                let radius = tree.radii[near];
+                if draw.dd.is_some() && d2 > radius * radius {
+                    continue;
+                }
+                if d2 == 0.0 {
+                    self.drawn[j] = Drawn::Node;
+                    break;
+                }
+                let far = &mut self.far[ends * dof..(ends + 1) * dof];
+                if d2 <= draw.range * draw.range {
+                    far.copy_from_slice(&self.sample);
+                } else {
+                    super::interpolate(tree.node(near), &self.sample, draw.range / d2.sqrt(), far);
+                }
+                self.drawn[j] = Drawn::FarEnd(ends);
+                self.near[j] = near;
+                self.d2[j] = d2;
+                ends += 1;
+                break;
+            }
+        }
+        validator.are_valid(&self.far[..ends * dof], &mut self.valid[..ends]);
+    }
+
+    /// The next sample's extension, as [`extend`] makes it (the motion's
+    /// far end already tested), the domains adapting the same way.
+    fn next<V: StateValidator + ?Sized>(
+        &mut self,
+        tree: &mut Tree,
+        dd: Option<&DynamicDomain>,
+        validator: &V,
+    ) -> Extension {
+        let j = self.next;
+        self.next += 1;
+        let dof = tree.dof;
+        let end = match self.drawn[j] {
+            Drawn::Outside => return Extension::Outside,
+            Drawn::Node => return Extension::Failed,
+            Drawn::FarEnd(end) => end,
+        };
+        let near = self.near[j];
+        let radius = tree.radii[near];
+        if dd.is_some() && self.d2[j] > radius * radius {
+            return Extension::Outside;
+        }
+        let far = &self.far[end * dof..(end + 1) * dof];
+        let valid = self.valid[end] && validator.is_motion_valid_to_valid(tree.node(near), far);
+        settle(tree, near, radius, valid.then_some(far), dd)
+    }
+}
+
+/// The end of an extension from node `near` (radius `radius` before it):
+/// the node added at `to` when the motion was valid (`Some`), the node's
+/// dynamic domain adapted either way.
+fn settle(
+    tree: &mut Tree,
+    near: usize,
+    radius: f64,
+    to: Option<&[f64]>,
+    dd: Option<&DynamicDomain>,
+) -> Extension {
     if let Some(dd) = dd {
-        match (valid, radius.is_finite()) {
+        match (to.is_some(), radius.is_finite()) {
             (true, true) => tree.set_radius(near, radius * (1.0 + dd.alpha)),
             (true, false) => {}
             (false, true) => tree.set_radius(near, (radius * (1.0 - dd.alpha)).max(dd.min_radius)),
             (false, false) => tree.set_radius(near, dd.radius),
         }
     }
-    if valid {
-        Extension::Added(tree.add(q, near))
-    } else {
-        Extension::Failed
+    match to {
+        Some(q) => Extension::Added(tree.add(q, near)),
+        None => Extension::Failed,
     }
 }
 
