@@ -1201,23 +1201,54 @@ fn extend<V: StateValidator + ?Sized>(
     dd: Option<&DynamicDomain>,
     validator: &V,
 ) -> Extension {
+    let near = match toward(tree, target, range, dd, step) {
+        Toward::Outside => return Extension::Outside,
+        Toward::Node => return Extension::Failed,
+        Toward::Step { near, .. } => near,
+    };
+    let radius = tree.radii[near];
+    let valid = validator.is_motion_valid(tree.node(near), step);
+    settle(tree, near, radius, valid.then_some(step), dd)
+}
+
+/// Where a step of `tree` towards `target` goes.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Toward {
+    /// `target` lies outside its nearest node's dynamic domain.
+    Outside,
+    /// `target` is a node already.
+    Node,
+    /// From node `near` (squared distance `d2` from `target`) to the step's
+    /// far end.
+    Step { near: usize, d2: f64 },
+}
+
+/// The step from `tree`'s node nearest `target` towards it, at most
+/// `range` long, its far end written to `far` (`target` itself when it is
+/// within `range`); nothing written when it is [`Toward::Outside`] the
+/// node's domain (with `dd`) or a [`Toward::Node`].
+#[inline]
+fn toward(
+    tree: &Tree,
+    target: &[f64],
+    range: f64,
+    dd: Option<&DynamicDomain>,
+    far: &mut [f64],
+) -> Toward {
     let (near, d2) = tree.nearest(target);
     let radius = tree.radii[near];
     if dd.is_some() && d2 > radius * radius {
-        return Extension::Outside;
+        return Toward::Outside;
     }
-    let from = tree.node(near);
-    let q: &[f64] = if d2 <= range * range {
-        if d2 == 0.0 {
-            return Extension::Failed;
-        }
-        target
+    if d2 == 0.0 {
+        return Toward::Node;
+    }
+    if d2 <= range * range {
+        far.copy_from_slice(target);
     } else {
-        super::interpolate(from, target, range / d2.sqrt(), step);
-        step
-    };
-    let valid = validator.is_motion_valid(from, q);
-    settle(tree, near, radius, valid.then_some(q), dd)
+        super::interpolate(tree.node(near), target, range / d2.sqrt(), far);
+    }
+    Toward::Step { near, d2 }
 }
 
 /// The box the active tree's samples are drawn in: its dynamic domains'
@@ -1320,25 +1351,17 @@ impl Batch {
                 for ((s, lo), hi) in self.sample.iter_mut().zip(draw.low).zip(draw.high) {
                     *s = lo + rng.random::<f64>() * (hi - lo);
                 }
-                let (near, d2) = tree.nearest(&self.sample);
-                let radius = tree.radii[near];
-                if draw.dd.is_some() && d2 > radius * radius {
-                    continue;
-                }
-                if d2 == 0.0 {
-                    self.drawn[j] = Drawn::Node;
-                    break;
-                }
                 let far = &mut self.far[ends * dof..(ends + 1) * dof];
-                if d2 <= draw.range * draw.range {
-                    far.copy_from_slice(&self.sample);
-                } else {
-                    super::interpolate(tree.node(near), &self.sample, draw.range / d2.sqrt(), far);
+                match toward(tree, &self.sample, draw.range, draw.dd, far) {
+                    Toward::Outside => continue,
+                    Toward::Node => self.drawn[j] = Drawn::Node,
+                    Toward::Step { near, d2 } => {
+                        self.drawn[j] = Drawn::FarEnd(ends);
+                        self.near[j] = near;
+                        self.d2[j] = d2;
+                        ends += 1;
+                    }
                 }
-                self.drawn[j] = Drawn::FarEnd(ends);
-                self.near[j] = near;
-                self.d2[j] = d2;
-                ends += 1;
                 break;
             }
         }
