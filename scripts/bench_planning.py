@@ -367,8 +367,9 @@ def run_vamp(
                 valid_path = bool(checker.check_path(pts, args.resolution))
                 if not valid_path:
                     contact = first_contact_on_path(checker, pts, args.resolution)
-                    # Why: at VAMP's own step (1/32 rad as the largest joint step, at least
-                    # as dense as its check), or even at its waypoints?
+                    # Why: at 1/32 rad as the largest joint step (no denser than VAMP's own
+                    # check, whose points lie at most 1/32 apart in the Euclidean norm of
+                    # the joint vector), or even at its waypoints?
                     valid_coarse = bool(checker.check_path(pts, 1.0 / vamp.fetch.resolution()))
                     waypoints_valid = all(bool(checker.is_valid(q)) for q in pts)
         results[(p["set"], p["id"])] = {
@@ -637,7 +638,8 @@ def main() -> None:
             corners = sum(1 for r in failed if not r["waypoints_valid"])
             print(
                 f"\nVAMP paths failing the exact re-check at {args.resolution} rad: {len(failed)}; "
-                f"of them {coarse} pass it at VAMP's own step (1/{vamp.fetch.resolution():g} rad), "
+                f"of them {coarse} pass it at 1/{vamp.fetch.resolution():g} rad as the largest joint "
+                "step (no denser than VAMP's own check), "
                 f"and {corners} have a waypoint in contact"
             )
     if args.out:
